@@ -396,3 +396,23 @@ def test_cli_bad_input(tmp_path, capsys):
     assert main(["check", "--params", str(tmp_path / "missing.toml")]) == 2
     assert "not found" in capsys.readouterr().err
     assert main(["check", "--params", "nosuchpreset"]) == 2
+
+
+@SETTINGS
+@given(polynomials())
+def test_small_degree_fast_path_equals_the_array_path(p):
+    # float64 arrays of degree 1-3 take the scalar path, any other input the array path; both
+    # are the same balancing and rescaling, so they agree to rounding (the roots test above
+    # checks the fast path against numpy's roots on its own)
+    fast = hurwitz_margins(np.asarray(p, dtype=np.float64))
+    slow = hurwitz_margins([float(x) for x in p])
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("p", [[0.0, 1.0, 2.0], [1.0, 0.0, 1e-300], [1e-200, 1e100, 1e-100],
+                               [2.0, 1e300, 1e-300, 0.0], [-1.0, -3.0, -2.0]])
+def test_small_degree_fast_path_edge_cases(p):
+    fast = hurwitz_margins(np.array(p))
+    slow = hurwitz_margins(list(p))
+    assert fast.shape == slow.shape and np.all(np.isfinite(fast))
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-13)

@@ -347,17 +347,21 @@ def _unit_state(sos: np.ndarray) -> np.ndarray:
     """:func:`washout.filters._steady_state` (the state for a unit input held forever) over
     Python floats: the batch builds a bank per candidate and numpy's per-call cost dominates
     on arrays of a few numbers. Zeros for a filter with a pole at z = 1."""
-    rows = sos.tolist()
+    return np.array(_unit_rows(sos.tolist())).reshape(-1, 2)
+
+
+def _unit_rows(rows: list) -> list:
+    """:func:`_unit_state` of one filter's sections given as lists: a list of ``(z0, z1)``."""
     out = []
     x = 1.0
     for b0, b1, b2, _, a1, a2 in rows:
         den = 1.0 + a1 + a2
         if abs(den) <= 8.0 * 2.220446049250313e-16 * (1.0 + abs(a1) + abs(a2)):
-            return np.zeros((len(rows), 2))
+            return [(0.0, 0.0)] * len(rows)
         y = x * (b0 + b1 + b2) / den
         out.append((y - b0 * x, b2 * x - a2 * y))
         x = y
-    return np.array(out)
+    return out
 
 
 class _Channels:

@@ -43,6 +43,7 @@ produce them are :mod:`washout.pipeline`'s.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, fields
 
@@ -179,24 +180,40 @@ class ParameterSpace:
         b = self.bounds
         return np.clip(np.asarray(x, dtype=float), b[:, 0], b[:, 1])
 
+    @functools.cached_property
+    def _plan(self) -> tuple:
+        """What :meth:`to_params` writes where, resolved once: the base's TOML dict, the
+        ``(section, key, index)`` of each dimension, the keys whose lists it writes into, and
+        the log mask (or None)."""
+        base = self.base.to_dict()
+        slots = []
+        for dim in self.dims:
+            section, key, axis = _split(dim.path)
+            if key not in base.get(section, {}):
+                raise ParameterError(f"parameter space: {dim.path} is not a parameter of "
+                                     f"{self.base.name}")
+            slots.append((section, key, _index(section, key, axis)))
+        lists = sorted({(s, k) for s, k, i in slots if i is not None})
+        lg = self._log
+        return base, slots, lists, (lg if lg.any() else None)
+
     def to_params(self, x) -> WashoutParams:
         x = np.asarray(x, dtype=float)
         if x.shape != (len(self.dims),):
             raise ParameterError(f"parameter vector: expected shape ({len(self.dims)},), "
                                  f"got {x.shape}")
-        x = np.where(self._log, 10.0 ** x, x)
-        d = self.base.to_dict()
-        for dim, v in zip(self.dims, x.tolist(), strict=True):
-            section, key, axis = _split(dim.path)
-            sec = d.setdefault(section, {})
-            if key not in sec:
-                raise ParameterError(f"parameter space: {dim.path} is not a parameter of "
-                                     f"{self.base.name}")
-            i = _index(section, key, axis)
+        base, slots, lists, lg = self._plan
+        if lg is not None:
+            x = np.where(lg, 10.0 ** x, x)
+        # the base's dict, copied as deep as the vector writes (sections and their lists)
+        d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+        for section, key in lists:
+            d[section][key] = list(d[section][key])
+        for (section, key, i), v in zip(slots, x.tolist(), strict=True):
             if i is None:
-                sec[key] = v
+                d[section][key] = v
             else:
-                sec[key][i] = v
+                d[section][key][i] = v
         return WashoutParams.from_dict(d, source="parameter vector")
 
     def from_params(self, p: WashoutParams) -> np.ndarray:

@@ -888,24 +888,21 @@ def _washout_arrays(params, dt: float):
     spans rows ``idx[i]:idx[i + 1]``, offsets held as floats like everything else), the float
     parameters ``pf`` and the fuzzy table ``fz``."""
     from washout.conventions import G
-    from washout.cueing import _check_design, _unit_state, design_sections, tilt_steps
+    from washout.cueing import _check_design, _unit_rows, design_sections, tilt_steps
 
     # FilterBank.design's sections and DiscreteFilter.initial_state(1.0), without building
     # the filter objects (the same numbers: design_sections is what FilterBank.design wraps,
-    # and _unit_state is the steady state's arithmetic over floats; tested equal)
+    # and _unit_rows is the steady state's arithmetic over floats; tested equal)
     _check_design(params)
     s = design_sections(params, dt)
     sos = [np.asarray(x, dtype=np.float64) for k in ("trans_acc", "trans_pos", "tilt_lp",
                                                      "rot_rate", "rot_ang") for x in s[k]]
-    coef = np.empty((sum(x.shape[0] for x in sos), 7))
+    rows = np.concatenate(sos)
+    coef = np.empty((rows.shape[0], 7))
+    coef[:, :5] = rows[:, [0, 1, 2, 4, 5]]
+    coef[:, 5:] = [z for x in sos for z in _unit_rows(x.tolist())]
     idx = np.zeros(len(sos) + 1)
-    i = 0
-    for j, x in enumerate(sos):
-        n = x.shape[0]
-        coef[i:i + n, :5] = x[:, [0, 1, 2, 4, 5]]
-        coef[i:i + n, 5:] = _unit_state(x)
-        i += n
-        idx[j + 1] = i
+    idx[1:] = np.cumsum([x.shape[0] for x in sos])
     pf = np.zeros(_P_SIZE)
     pf[_P_FGAIN:_P_FGAIN + 3] = params.force_gain
     pf[_P_FLIM:_P_FLIM + 3] = params.force_limit

@@ -341,6 +341,10 @@ def hurwitz_margins(coeffs) -> np.ndarray:
     for a small margin (e.g. ``g <= -1e-3``) if it must stay strictly stable. A positive value
     is the size of the violation. Degree 0 gives an empty array.
     """
+    if isinstance(coeffs, np.ndarray) and coeffs.dtype == np.float64 and 2 <= coeffs.size <= 4:
+        vals = _small_margins(coeffs.tolist())  # every channel of the classical families
+        if vals is not None:
+            return 0.0 - np.array(vals)
     a = _normalise(coeffs)
     n = a.size - 1
     if n == 0:
@@ -358,6 +362,28 @@ def hurwitz_margins(coeffs) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore"):
             vals = [np.linalg.det(h[:m, :m]) for m in range(1, n)] + [b[n]]
     return 0.0 - np.asarray(vals, dtype=float)  # 0.0 - x: no negative zeros
+
+
+def _small_margins(c: list) -> list | None:
+    """:func:`hurwitz_margins`' values (before the sign) of degree 1-3 over Python floats: the
+    same balancing and the same logarithmic rescaling as the array path (equal to rounding),
+    at a tenth of its cost. None (the array path decides) for a zero leading coefficient or a
+    non-finite one."""
+    if c[0] == 0.0 or not all(math.isfinite(x) for x in c):
+        return None
+    a = [x / c[0] for x in c]
+    n = len(a) - 1
+    rho = max(abs(a[k]) ** (1.0 / k) for k in range(1, n + 1))
+    rho = rho if rho > 0 and math.isfinite(rho) else 1.0
+    lr = math.log(rho)
+    # |a_k| <= rho^k by the choice of rho, so no b_k overflows (an underflow is 0)
+    b = [math.copysign(math.exp(math.log(abs(x)) - k * lr), x) if x != 0.0 else 0.0
+         for k, x in enumerate(a)]
+    if n == 1:
+        return [b[1]]
+    if n == 2:
+        return [b[1], b[2]]
+    return [b[1], b[2], b[3], b[1] * b[2] - b[3]]
 
 
 # -- channel polynomials ---------------------------------------------------------------------

@@ -45,9 +45,15 @@ def _modules():
 
 
 def sections() -> dict[str, type]:
-    """``{TOML section name: CueingFamily subclass}`` of every registered family."""
+    """``{TOML section name: CueingFamily subclass}`` of every registered family (a new dict
+    each call; the scan of the modules is done once)."""
+    return dict(_sections(_modules()))
+
+
+@cache
+def _sections(modules: tuple) -> dict[str, type]:
     out = {}
-    for mod in _modules():
+    for mod in modules:
         for obj in vars(mod).values():
             sec = getattr(obj, "section", None)
             if isinstance(obj, type) and isinstance(sec, str) and obj.__module__ == mod.__name__:
