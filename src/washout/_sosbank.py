@@ -20,13 +20,16 @@ import numpy as np
 def _bank_columns(X, coef, idx, z, Y):
     """Filter the columns of X (n, C) into Y (n, C): column ``c`` through the sections
     ``idx[c]:idx[c + 1]`` of ``coef`` in scipy's ``sosfilt`` arithmetic (transposed direct
-    form II), states ``z`` updated in place."""
+    form II), states ``z`` updated in place.
+
+    Sample by sample, every column in turn: the columns' recursions are independent, so the
+    processor overlaps them (a column at a time waits on each section's own recursion; the
+    same operations, 1.6x slower on the perception bank)."""
     n, C = X.shape
-    for c in range(C):
-        s0, s1 = idx[c], idx[c + 1]
-        for k in range(n):
+    for k in range(n):
+        for c in range(C):
             x = X[k, c]
-            for s in range(s0, s1):
+            for s in range(idx[c], idx[c + 1]):
                 y = coef[s, 0] * x + z[s, 0]
                 z[s, 0] = coef[s, 1] * x - coef[s, 3] * y + z[s, 1]
                 z[s, 1] = coef[s, 2] * x - coef[s, 4] * y
