@@ -6,7 +6,8 @@ on a long run costs more than every filter of the pipeline together. This kernel
 same arithmetic in one pass per chunk: backward differences ``(x[k] - x[k-1]) / dt`` and
 ``(d[k] - d[k-1]) / dt^2`` exactly as :func:`washout.platform.kinematics.time_derivatives`
 forms them (0 before the history has two samples), so its maxima and counts equal the numpy
-accumulator's (tested). numba is imported at the first call; the code is cached on disk.
+accumulator's (tested; the maxima are of the raw differences, divided once per chunk, which
+rounds to the same numbers). numba is imported at the first call; the code is cached on disk.
 """
 
 from __future__ import annotations
@@ -25,6 +26,10 @@ def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
     bad (2,) counts, all updated in place."""
     n = q.shape[0]
     dt2 = dt * dt
+    # the largest raw differences of this chunk, divided by dt (dt^2) once at its end: the
+    # same maxima as dividing every sample (rounding is monotonic), without 24 divisions a
+    # sample; the counts, which compare every sample with its limit, still divide
+    raw = np.zeros((4, 6))  # |dL| |d2L| |dq| |d2q|
     for k in range(n):
         over = False
         over_rate = False
@@ -40,30 +45,30 @@ def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
             ay = abs(y)
             if ay > mx[Q, j]:
                 mx[Q, j] = ay
-            lv = 0.0
-            la = 0.0
-            qv = 0.0
-            qa = 0.0
+            dl = 0.0
+            ddl = 0.0
+            dy = 0.0
+            ddy = 0.0
             if nh >= 1:
                 dL = x - hL[1, j]
                 dq = y - hq[1, j]
-                lv = abs(dL / dt)
-                qv = abs(dq / dt)
+                dl = abs(dL)
+                dy = abs(dq)
                 if nh >= 2:
-                    la = abs((dL - (hL[1, j] - hL[0, j])) / dt2)
-                    qa = abs((dq - (hq[1, j] - hq[0, j])) / dt2)
-            if lv > mx[LV, j]:
-                mx[LV, j] = lv
-            if la > mx[LA, j]:
-                mx[LA, j] = la
-            if qv > mx[QV, j]:
-                mx[QV, j] = qv
-            if qa > mx[QA, j]:
-                mx[QA, j] = qa
+                    ddl = abs(dL - (hL[1, j] - hL[0, j]))
+                    ddy = abs(dq - (hq[1, j] - hq[0, j]))
+            if dl > raw[0, j]:
+                raw[0, j] = dl
+            if ddl > raw[1, j]:
+                raw[1, j] = ddl
+            if dy > raw[2, j]:
+                raw[2, j] = dy
+            if ddy > raw[3, j]:
+                raw[3, j] = ddy
             if counts:
-                if m < 0 or lv > lim[3] or la > lim[4] or ay > exc[j]:
+                if m < 0 or dl / dt > lim[3] or ddl / dt2 > lim[4] or ay > exc[j]:
                     over = True
-                if qv > vel[j] or qa > acc[j]:
+                if dy / dt > vel[j] or ddy / dt2 > acc[j]:
                     over_rate = True
         if counts:
             if over:
@@ -77,6 +82,11 @@ def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
             hq[1, j] = q[k, j]
         if nh < 2:
             nh += 1
+    for j in range(6):
+        for row, r, scale in ((LV, 0, dt), (LA, 1, dt2), (QV, 2, dt), (QA, 3, dt2)):
+            v = raw[r, j] / scale
+            if v > mx[row, j]:
+                mx[row, j] = v
     return nh
 
 
