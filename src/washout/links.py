@@ -28,6 +28,27 @@ __all__ = ["LinkError", "open_input", "open_output", "parse_udp", "UdpInput", "U
 
 #: Largest datagram read (F1's motion packet is 1464 bytes; X-Plane with many rows more).
 MAX_DATAGRAM = 65535
+#: Longest line read from a file or a stream (bytes; a telemetry line is about a hundred). A
+#: longer one (``/dev/zero``, a binary file) is handed on as one bad payload, its bytes dropped
+#: as they are read up to its newline, so memory stays bounded.
+MAX_LINE = 65536
+#: The payload an over-long line becomes: no format parses it.
+TOO_LONG = b"\0line longer than 64 kB"
+
+
+def _bounded_lines(fh):
+    """The non-blank lines of the binary file ``fh``, each at most :data:`MAX_LINE` bytes: an
+    over-long line is :data:`TOO_LONG`, the rest of it skipped."""
+    while True:
+        line = fh.readline(MAX_LINE + 1)
+        if not line:
+            return
+        if len(line) > MAX_LINE and not line.endswith(b"\n"):
+            yield TOO_LONG
+            while line and not line.endswith(b"\n"):
+                line = fh.readline(MAX_LINE + 1)
+        elif line.strip():
+            yield line
 
 
 class LinkError(WashoutError, ValueError):
@@ -93,7 +114,9 @@ class StreamInput:
     released as they arrive.
     """
 
-    def __init__(self, stream, clock=time.monotonic, *, time_of=None, speed: float = 1.0):
+    def __init__(self, stream, clock=time.monotonic, *, time_of=None, speed: float = 1.0,
+                 owned: bool = False):
+        self._owned = owned  # close the stream with the input (a FIFO we opened)
         self._q = collections.deque()
         self._clock = clock
         self._ready = threading.Event()
@@ -110,10 +133,9 @@ class StreamInput:
 
     def _read(self):
         try:
-            for line in self._stream:
-                if line.strip():
-                    self._q.append((line, self._clock()))
-                    self._ready.set()
+            for line in _bounded_lines(self._stream):
+                self._q.append((line, self._clock()))
+                self._ready.set()
         except (OSError, ValueError):
             pass
         self._done = True
@@ -148,7 +170,8 @@ class StreamInput:
             time.sleep(timeout)
 
     def close(self) -> None:
-        pass
+        if self._owned and self._done:  # (a reader still blocked holds the stream's lock:
+            self._stream.close()  # leave it to the end of the process)
 
 
 class FileInput:
@@ -170,12 +193,10 @@ class FileInput:
         self._t0 = None
         self._start = None
         self.eof = False
+        self._lines = _bounded_lines(self._fh)
 
     def _next(self):
-        for line in self._fh:
-            if line.strip():
-                return line
-        return None
+        return next(self._lines, None)
 
     def poll(self, now: float):
         if self._start is None:
@@ -215,7 +236,26 @@ def open_input(spec: str, *, time_of=None, speed: float = 1.0):
         return StreamInput(sys.stdin.buffer, time_of=time_of, speed=speed)
     if "://" in spec:
         raise LinkError(f"--input {spec!r}: expected udp://HOST:PORT, - or a file")
+    if _is_stream(spec):  # a FIFO or a device: read by a thread, as standard input, so that
+        try:  # a read waiting for the writer never holds up the loop
+            fh = open(spec, "rb")  # noqa: SIM115 - lives as long as the process reads it
+        except OSError as exc:
+            raise LinkError(f"{spec}: cannot read ({exc.strerror})") from None
+        return StreamInput(fh, time_of=time_of, speed=speed, owned=True)
     return FileInput(spec, time_of or (lambda line: None), speed=speed)
+
+
+def _is_stream(path: str) -> bool:
+    """Whether ``path`` exists and is neither a regular file nor a folder (a FIFO, a device,
+    a socket): reading it may block."""
+    import os
+    import stat
+
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
 
 
 class UdpOutput:

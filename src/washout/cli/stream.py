@@ -34,6 +34,13 @@ from washout.conventions import POSE_NAMES
 
 #: Bytes read at a time (whatever has arrived, up to this).
 BLOCK = 1 << 16
+#: Longest line kept (bytes): a telemetry line is about a hundred. A longer one (``/dev/zero``,
+#: a binary stream) is one bad line, its bytes dropped as they arrive until its newline, so
+#: memory stays bounded and the work per byte constant.
+MAX_LINE = 1 << 16
+#: What an over-long line is handed on as: a line no reader accepts (a bad sample; as the
+#: header, refused by name).
+_TOO_LONG = "\0line longer than 64 kB"
 #: Blocks of at least this many lines are parsed in bulk (numpy).
 BATCH = 8
 _NAN6 = (math.nan,) * 6
@@ -155,21 +162,28 @@ def _reader(src):
 
 def _lines(read):
     """Blocks of complete, non-blank, non-comment lines (str) as they arrive from ``read``; a
-    bad byte is a bad line, not the end. Yields non-empty lists."""
+    bad byte is a bad line, not the end, and a line longer than :data:`MAX_LINE` is one bad
+    line (:data:`_TOO_LONG`). Yields non-empty lists."""
     rest = b""
+    skipping = False  # inside an over-long line: drop bytes up to its newline
     while True:
         data = read(BLOCK)
         if not data:
             if rest.strip():
                 yield _keep(rest)
             return
+        if skipping:
+            cut = data.find(b"\n")
+            if cut < 0:
+                continue
+            data, skipping = data[cut + 1:], False
         data = rest + data
         cut = data.rfind(b"\n")
-        if cut < 0:
-            rest = data
-            continue
+        block = _keep(data[:cut]) if cut >= 0 else []
         rest = data[cut + 1:]
-        block = _keep(data[:cut])
+        if len(rest) > MAX_LINE:
+            rest, skipping = b"", True
+            block.append(_TOO_LONG)
         if block:
             yield block
 
@@ -187,6 +201,9 @@ def _header(lines) -> tuple[list[int], str, list[str]]:
     from washout.packets.csvline import read_header
 
     for block in lines:
+        if block[0] == _TOO_LONG:
+            raise UsageError(f"stream: the first line is longer than {MAX_LINE // 1024} kB: not "
+                             "a header (expected fx,fy,fz,wx,wy,wz)")
         try:
             delim, cols = read_header(block[0])
         except PacketError as exc:

@@ -1,0 +1,108 @@
+"""Bad input a new user brings (a hostile-user pass over every input path): each gets one
+line naming the problem, exit 2, and nothing written is lost; the real-time paths (``stream``,
+``run``) survive it with bounded memory and say what they drop."""
+
+import io
+
+from washout.cli import main
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_error(capsys, *argv, needles=()):
+    """Run, expect exit 2 with exactly one line on stderr containing every needle."""
+    code, out, err = run(capsys, *argv)
+    assert code == 2, (code, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("washout: error: "), err
+    assert "Traceback" not in err and "internal error" not in err
+    for n in needles:
+        assert n in err, (n, err)
+    return err
+
+
+REST = "0,0,-9.80665,0,0,0"
+
+
+# ------------------------------------------------------------------------------------ stream
+
+def test_stream_an_endless_line_is_one_bad_line_in_bounded_memory():
+    """``cat /dev/zero | washout stream`` grew one line without end (and copied it at every
+    read: quadratic); now a line over MAX_LINE is one bad line, its bytes dropped as they come."""
+    from washout.cli import stream
+
+    chunks = [b"fx,fy,fz,wx,wy,wz\n" + REST.encode() + b"\n"]
+    chunks += [b"\0" * stream.BLOCK] * 160  # 10 MB without a newline
+    chunks += [b"\n" + REST.encode() + b"\n"]
+    it = iter(chunks)
+    blocks = list(stream._lines(lambda n: next(it, b"")))
+    lines = [ln for b in blocks for ln in b]
+    assert lines[:2] == ["fx,fy,fz,wx,wy,wz", REST]
+    assert lines[2:] == [stream._TOO_LONG, REST]
+    assert max(len(ln) for ln in lines) <= stream.MAX_LINE
+
+
+def test_stream_over_long_line_is_answered_as_bad_input(monkeypatch, capsys):
+    text = "fx,fy,fz,wx,wy,wz\n" + REST + "\n" + "9" * 200_000 + "\n" + REST + "\n"
+    monkeypatch.setattr("sys.stdin", io.StringIO(text))
+    code, out, err = run(capsys, "stream")
+    assert code == 0, err
+    flags = [ln.rsplit(",", 1)[1] for ln in out.splitlines()[1:]]
+    assert flags == ["1", "0", "1"]
+
+
+def test_stream_over_long_first_line_is_not_a_header(monkeypatch, capsys):
+    monkeypatch.setattr("sys.stdin", io.StringIO("\0" * 300_000))
+    one_error(capsys, "stream", needles=("first line is longer than 64 kB",))
+
+
+# ------------------------------------------------------------------------- run: the inputs
+
+def test_run_file_input_lines_are_bounded():
+    """``washout run --input /dev/zero`` read one line without end in the loop's own thread (no
+    command was ever written); now a line over MAX_LINE is one bad payload."""
+    from washout import links
+
+    fh = io.BytesIO(b"a\n" + b"\0" * (3 * links.MAX_LINE) + b"\nb\n\n  \nc")
+    assert list(links._bounded_lines(fh)) == [b"a\n", links.TOO_LONG, b"b\n", b"c"]
+
+
+def test_run_fifo_input_never_blocks_the_loop(tmp_path):
+    """A FIFO (or a device) is read by a thread, as standard input: a read waiting for its
+    writer used to hold up the clocked loop."""
+    import os
+    import threading
+    import time
+
+    from washout import links
+
+    fifo = tmp_path / "in.fifo"
+    os.mkfifo(fifo)
+    writer = {}
+    t = threading.Thread(target=lambda: writer.setdefault("fh", open(fifo, "wb")))  # noqa: SIM115
+    t.start()
+    src = links.open_input(str(fifo))
+    t.join()
+    try:
+        polled = []
+        p = threading.Thread(target=lambda: polled.append(src.poll(time.monotonic())),
+                             daemon=True)
+        p.start()
+        p.join(10)
+        assert not p.is_alive() and polled == [[]]  # nothing written yet: nothing, at once
+        writer["fh"].write(b"1,2,3,4,5,6\n")
+        writer["fh"].close()
+        got = []
+        for _ in range(1000):
+            got += [d for d, _ in src.poll(time.monotonic())]
+            if src.eof:
+                break
+            src.wait(0.01)
+        assert got == [b"1,2,3,4,5,6\n"] and src.eof
+    finally:
+        writer["fh"].close()  # (first: a reader blocked on it holds the stream's lock)
+        src.close()
