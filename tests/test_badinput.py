@@ -106,3 +106,28 @@ def test_run_fifo_input_never_blocks_the_loop(tmp_path):
     finally:
         writer["fh"].close()  # (first: a reader blocked on it holds the stream's lock)
         src.close()
+
+
+def test_csv_header_with_text_columns_reads_the_motion_columns():
+    """A log's other columns may hold text (a gear, a track name); every line of such a log was
+    refused (``run`` stayed parked and said nothing)."""
+    from washout.packets.csvline import CsvFormat
+
+    fmt = CsvFormat.from_header(b"t,fx,fy,fz,wx,wy,wz,gear,track\n")
+    s = fmt.parse("0.5,1,2,-9.8,0.1,0.2,0.3,N,N\u00fcrburgring\n".encode())
+    assert s.f == (1.0, 2.0, -9.8) and s.w == (0.1, 0.2, 0.3) and s.t == 0.5
+
+
+def test_run_says_when_packets_are_dropped(tmp_path, capsysbinary):
+    """The wrong --format dropped every packet silently (the platform stayed parked): now the
+    first is named at once and the count is given at the end."""
+    f = tmp_path / "log.csv"
+    f.write_text("t,fx,fy,fz,wx,wy,wz\n" + "".join(f"{0.02 * k:.2f},0,0,-9.80665,0,0,0\n"
+                                                   for k in range(20)))
+    assert main(["run", "--input", str(f), "--format", "f1", "--rate", "100", "--speed", "4",
+                 "--platform", "diy", "--spin", "0", "--seconds", "0.3"]) == 0
+    err = capsysbinary.readouterr().err.decode().strip().splitlines()
+    assert err[0].startswith("washout: warning: a packet could not be read as f1 (f1: ")
+    assert err[-1] == ("washout: warning: 21 of 21 packets were dropped (parse 21); check "
+                       "--format and --fields")
+    assert len(err) == 2

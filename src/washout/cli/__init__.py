@@ -68,9 +68,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     debug = args.debug
     # Warnings are held until the command succeeds (a failed run prints its one error line and
-    # nothing else), except for the long-running `stream`, which shows them as they come.
+    # nothing else), except for the long-running `stream` and `run`, which show them as they
+    # come.
     held: list[str] = []
-    immediate = args.command == "stream"
+    immediate = args.command in ("stream", "run")
 
     def show_warning(message, category, filename, lineno, file=None, line=None):
         text = f"washout: warning: {_one_line(Warning(str(message)))}"

@@ -205,6 +205,14 @@ def run(args) -> int:
         sink.close()
     if args.stats:
         sys.stderr.write(json.dumps(stats.to_dict()) + "\n")
+    if stats.invalid:
+        import warnings
+
+        n = sum(stats.invalid.values())
+        why = ", ".join(f"{k} {v}" for k, v in sorted(stats.invalid.items()))
+        warnings.warn(f"{n} of {stats.packets} packets were dropped ({why})"
+                      + ("; check --format and --fields" if 2 * n > stats.packets else ""),
+                      stacklevel=1)
     return 0
 
 
@@ -214,9 +222,23 @@ class _FormatHolder:
     def __init__(self, fmt):
         self.fmt = fmt
         self.name = fmt.name
+        self.warned = False
 
     def parse(self, data):
-        return self.fmt.parse(data)
+        try:
+            return self.fmt.parse(data)
+        except ValueError as exc:
+            if not self.warned:  # once: a wrong --format or --fields drops every packet
+                self.warned = True
+                import warnings
+
+                from washout._validate import printable
+
+                warnings.warn(f"a packet could not be read as {self.fmt.name} "
+                              f"({printable(exc, 160)}); such packets are dropped (the pose "
+                              "holds, then returns to neutral) and counted: --stats",
+                              stacklevel=2)
+            raise
 
     def header(self, payload) -> bool:
         """True (and the columns set) when ``payload`` is a header line, not data."""

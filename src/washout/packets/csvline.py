@@ -75,6 +75,7 @@ class CsvFormat(Format):
         self._idx = [cols[d] for d in DOF_NAMES]
         self._t = cols.get("t")
         self._seq = cols.get("seq")
+        self._used = tuple(cols.values())
 
     @classmethod
     def from_header(cls, line) -> CsvFormat:
@@ -90,11 +91,11 @@ class CsvFormat(Format):
         return self
 
     def parse(self, data: bytes) -> Sample:
-        try:
-            cells = data.decode("ascii").strip().split(self.delimiter)
+        try:  # only the columns used are read: a log's other columns may hold text (a gear)
+            cells = data.decode("utf-8").strip().split(self.delimiter)
             if len(cells) != self._ncols and (self._exact or len(cells) < self._ncols):
                 raise ValueError
-            v = [float(c) if c.strip() else math.nan for c in cells]
+            v = {k: float(cells[k]) if cells[k].strip() else math.nan for k in self._used}
         except (UnicodeDecodeError, ValueError):
             raise PacketError(f"csv: expected {self._ncols} numbers "
                               f"({','.join(self.fields)}), got {data[:40]!r}") from None
