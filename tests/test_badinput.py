@@ -4,6 +4,8 @@ line naming the problem, exit 2, and nothing written is lost; the real-time path
 
 import io
 
+import pytest
+
 from washout.cli import main
 
 
@@ -131,3 +133,34 @@ def test_run_says_when_packets_are_dropped(tmp_path, capsysbinary):
     assert err[-1] == ("washout: warning: 21 of 21 packets were dropped (parse 21); check "
                        "--format and --fields")
     assert len(err) == 2
+
+
+# ------------------------------------------------------------------ scenarios and --seed
+
+@pytest.mark.parametrize("argv, needle", [
+    (["scenarios", "paper", "--duration", "1e9"], "1e+11 samples, more than 2,000,000"),
+    (["simulate", "--scenario", "paper", "--duration", "1e9"], "more than 2,000,000"),
+    (["scenarios", "white-noise", "--seed", "-1"], "seed: expected an integer >= 0, got -1"),
+])
+def test_scenario_size_and_seed_are_checked(capsys, argv, needle):
+    """``--duration 1e9`` asked numpy for 745 GiB (an internal error; ``--rate 10000
+    --duration 1e5``, not run here, had the kernel's OOM killer end the process); a negative
+    seed gave numpy's message naming nothing."""
+    one_error(capsys, *argv, needles=(needle,))
+
+
+def test_scenario_library_refuses_the_same():
+    from washout.errors import TrajectoryError
+    from washout.scenarios import MAX_SAMPLES, scenario
+
+    with pytest.raises(TrajectoryError, match="more than"):
+        scenario("step", rate=100.0, duration=MAX_SAMPLES / 100.0)
+    for bad in (-1, 1.5, True, "3"):
+        with pytest.raises(TrajectoryError, match="seed"):
+            scenario("white-noise", seed=bad)
+
+
+def test_optimize_negative_seed_names_the_option(tmp_path, capsys):
+    one_error(capsys, "optimize", "--scenario", "step", "--seed", "-1",
+              "--out", tmp_path / "t.toml", needles=("--seed: expected an integer >= 0",))
+    assert not list(tmp_path.iterdir())

@@ -38,6 +38,7 @@ from washout.conventions import (
     inertial_from_body,
 )
 from washout.errors import TrajectoryError
+from washout.telemetry import MAX_RESAMPLED
 from washout.trajectory import Trajectory
 
 #: Pitch of a car body per m/s^2 of longitudinal acceleration, rad (0.3 deg; assumed typical).
@@ -50,6 +51,9 @@ TAPER = 2.0
 WHITE_NOISE_RMS = (1.0, 1.0, 0.5, 0.05, 0.05, 0.05)
 #: Cut-off of the 2nd-order Butterworth low-pass that shapes ``white-noise``, Hz.
 WHITE_NOISE_CUTOFF = 1.0
+#: Most samples a scenario may have: as many as resampling a log may make (2e6: 5.5 h at
+#: 100 Hz); a duration of 1e9 s asked for 745 GiB.
+MAX_SAMPLES = MAX_RESAMPLED
 
 
 # -------------------------------------------------------------------------- building blocks
@@ -137,10 +141,25 @@ def _time(rate, duration, default, minimum, name):
         raise TrajectoryError(
             f"scenario {name!r} needs a duration of at least {minimum:g} s, got {duration!r}"
         )
+    if not duration * rate < MAX_SAMPLES:  # (1e9 s asked numpy for 745 GiB)
+        raise TrajectoryError(
+            f"scenario {name!r}: {duration:g} s at {rate:g} Hz would make {duration * rate:.3g} "
+            f"samples, more than {MAX_SAMPLES:,} (as many as resampling a log may make; see the "
+            "README's limits): shorten --duration or lower --rate")
     n = int(round(duration * rate)) + 1
     if n < 2:
         raise TrajectoryError(f"scenario {name!r}: {duration:g} s at {rate:g} Hz is < 2 samples")
     return np.arange(n) / rate
+
+
+def _check_seed(name, seed):
+    """``seed`` as numpy takes it (an integer >= 0), or a TrajectoryError naming it."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise TrajectoryError(f"scenario {name!r}: seed: expected an integer >= 0, got "
+                              f"{seed!r}")
+    return int(seed)
 
 
 def _ignored_seed(name, seed):
@@ -330,6 +349,7 @@ def white_noise(*, rate: float = 100.0, duration: float | None = None, seed=None
         raise TrajectoryError(
             f"scenario 'white-noise' needs a rate above {2 * WHITE_NOISE_CUTOFF:g} Hz, got {rate}"
         )
+    seed = _check_seed("white-noise", seed)
     rng = np.random.default_rng(0 if seed is None else seed)
     x = rng.standard_normal((t.size, 6))
     sos = butter(2, WHITE_NOISE_CUTOFF, btype="low", fs=float(rate), output="sos")

@@ -77,6 +77,8 @@ def run(args) -> int:
     budget = args.budget
     if budget is not None and not 1 <= budget <= MAX_BUDGET:
         raise UsageError(f"--budget: expected 1 to {MAX_BUDGET} evaluations, got {budget}")
+    if args.seed < 0:  # (numpy's own message names no option)
+        raise UsageError(f"--seed: expected an integer >= 0, got {args.seed}")
     if args.workers is not None:
         _common.check_workers(args.workers)
     if args.max_stroke is not None and not args.multi:
