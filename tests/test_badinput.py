@@ -4,6 +4,7 @@ line naming the problem, exit 2, and nothing written is lost; the real-time path
 
 import io
 
+import numpy as np
 import pytest
 
 from washout.cli import main
@@ -164,3 +165,64 @@ def test_optimize_negative_seed_names_the_option(tmp_path, capsys):
     one_error(capsys, "optimize", "--scenario", "step", "--seed", "-1",
               "--out", tmp_path / "t.toml", needles=("--seed: expected an integer >= 0",))
     assert not list(tmp_path.iterdir())
+
+
+# ----------------------------------------------------------------------------- CSV logs
+
+HEADER = "t,fx,fy,fz,wx,wy,wz"
+
+
+def log(tmp_path, rows, header=HEADER, name="log.csv"):
+    path = tmp_path / name
+    path.write_text(header + "\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def rows(n=20, extra=""):
+    return [f"{0.01 * k:.2f},0.{k},0,-9.80665,0,0,0{extra}" for k in range(n)]
+
+
+def test_a_row_wider_than_the_header_is_refused(tmp_path, capsys):
+    """A decimal comma in one value of a comma-separated log (``0,5``) shifted every later
+    column of that row by one, silently."""
+    r = rows()
+    r[7] = "0.07,0,5,0,-9.80665,0,0,0"
+    one_error(capsys, "simulate", "--input", log(tmp_path, r), "--platform", "none",
+              needles=("log.csv, line 9: the row has 8 fields, more than the header and the "
+                       "first row (7)", "decimal comma"))
+
+
+def test_rows_as_wide_as_the_first_are_read(tmp_path):
+    """Trailing empty fields, and a log whose every row has a field the header does not name,
+    are consistent: read as before."""
+    from washout.telemetry import read_csv
+
+    a = read_csv(log(tmp_path, rows(), name="a.csv"))
+    b = read_csv(log(tmp_path, rows(extra=",,"), name="b.csv"))
+    c = read_csv(log(tmp_path, rows(extra=",9"), name="c.csv"))
+    for tr in (b, c):
+        np.testing.assert_array_equal(tr.specific_force, a.specific_force)
+
+
+def test_an_unclosed_quote_names_its_own_line(tmp_path, capsys):
+    """The reader ran on to the end of the file and named the last line."""
+    r = rows()
+    r[4] = '0.04,"0.4,0,-9.80665,0,0,0'
+    one_error(capsys, "simulate", "--input", log(tmp_path, r), "--platform", "none",
+              needles=("log.csv, line 6: a quoted field is not closed on its line",))
+
+
+def test_two_channels_may_not_read_one_column(tmp_path, capsys):
+    """``--columns fx=fy`` read the sway column as surge and as sway, silently."""
+    one_error(capsys, "simulate", "--input", log(tmp_path, rows()), "--columns", "fx=fy",
+              "--platform", "none", needles=("fx and fy both read column 'fy'",))
+
+
+def test_an_empty_angle_mapping_is_refused(tmp_path):
+    """``--angles ' '`` gave {}: missing rate columns were excused and derived from zero
+    angles, so the log's rotation read as none."""
+    from washout.errors import TrajectoryError
+    from washout.telemetry import CsvOptions
+
+    with pytest.raises(TrajectoryError, match="at least one of roll"):
+        CsvOptions(angles={})

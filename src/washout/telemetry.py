@@ -155,6 +155,9 @@ class CsvOptions:
             object.__setattr__(
                 self, "angles", _check_mapping("angles (--angles)", self.angles, ANGLE_NAMES)
             )
+            if not self.angles:  # {} would excuse missing rate columns and derive zeros
+                raise TrajectoryError("angles (--angles): expected at least one of "
+                                      "roll=COLUMN, pitch=COLUMN, yaw=COLUMN, got none")
         if not isinstance(self.gravity_included, bool | np.bool_):
             raise TrajectoryError(
                 f"gravity_included must be True or False, got {self.gravity_included!r}"
@@ -432,6 +435,14 @@ def _resolve_columns(header, options: CsvOptions, where: str):
             )
         angles[key] = hit
 
+    owner: dict[int, str] = {}
+    for key, (idx, _sign, label) in [*found.items(), *angles.items()]:
+        if idx in owner:
+            raise TrajectoryError(
+                f"{where}: {owner[idx]} and {key} both read column {printable(label, 60)!r}; "
+                "map each to a column of its own with --columns / --angles")
+        owner[idx] = key
+
     missing_t_f = [k for k in CANONICAL[:4] if k not in found]
     missing_w = [k for k in CANONICAL[4:] if k not in found]
     missing = missing_t_f + ([] if options.angles is not None else missing_w)
@@ -476,14 +487,28 @@ def _read_table(path: Path, options: CsvOptions):
     row_lines: list[int] = []
     reader = csv.reader(lines, delimiter=delimiter)
     t_index = found["t"][0]
+    width = _width(header)  # fields a row may have: the header's, or the first row's
     while True:
+        start = len(numbers)  # the row's first line is the next one the reader takes
         try:
             cells = next(reader)
         except StopIteration:
             break
         except csv.Error as exc:
-            raise TrajectoryError(f"{where}, line {numbers[-1]}: not a CSV row ({exc})") from None
-        lineno = numbers[-1]
+            raise TrajectoryError(f"{where}, line {numbers[start]}: not a CSV row "
+                                  f"({exc})") from None
+        lineno = numbers[start]
+        if len(numbers) - start > 1:  # a quote opened on this line runs on
+            raise TrajectoryError(
+                f"{where}, line {lineno}: a quoted field is not closed on its line (it runs on "
+                f"to line {numbers[-1]}): fix or remove the stray quote character")
+        if not row_lines:
+            width = max(width, _width(cells))
+        elif _width(cells) > width:
+            raise TrajectoryError(
+                f"{where}, line {lineno}: the row has {_width(cells)} fields, more than the "
+                f"header and the first row ({width}), so its columns cannot be matched to the "
+                "header: a decimal comma, or a delimiter inside a value?")
         row_lines.append(lineno)
         for key, (idx, sign, label) in wanted.items():
             if idx >= len(cells):
@@ -514,6 +539,14 @@ def _read_table(path: Path, options: CsvOptions):
     data = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
     decimals = [_decimals(c) for c in time_cells]
     return found, angles, data, np.asarray(row_lines, dtype=int), decimals
+
+
+def _width(cells) -> int:
+    """Number of fields of a row or header, trailing empty ones (``a,b,,``) not counted."""
+    n = len(cells)
+    while n and not cells[n - 1].strip():
+        n -= 1
+    return n
 
 
 def _read_bytes(path: Path) -> bytes:
