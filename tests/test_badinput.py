@@ -226,3 +226,37 @@ def test_an_empty_angle_mapping_is_refused(tmp_path):
 
     with pytest.raises(TrajectoryError, match="at least one of roll"):
         CsvOptions(angles={})
+
+
+# ------------------------------------------------------------- parameter and platform files
+
+@pytest.mark.parametrize("option", ["--params", "--platform"])
+def test_an_empty_name_is_not_the_current_folder(capsys, option):
+    """``--params ''`` said ``.: is a folder``."""
+    one_error(capsys, "simulate", "--scenario", "step", option, "",
+              needles=("expected a preset name or a .toml file, got an empty string",))
+
+
+@pytest.mark.parametrize("text", ["", "# all commented out\n", 'name = "mine"\n'])
+def test_an_empty_parameter_file_is_not_the_defaults(tmp_path, capsys, text):
+    """An empty (or truncated) parameter file ran as the default classical set, silently."""
+    path = tmp_path / "p.toml"
+    path.write_text(text)
+    one_error(capsys, "check", "--params", path, needles=(f"{path}: no parameters in the file",))
+
+
+def test_neutral_must_clear_the_limiter_margin(tmp_path, capsys):
+    """A stroke ending 0.1 mm past neutral loaded, then failed in the limiter with ``margin:
+    0.002 m leaves the neutral leg length ... outside the limited stroke`` (no file named, and
+    no margin given by the user)."""
+    from pathlib import Path
+
+    from washout.platform.limits import DEFAULT_MARGIN
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "src/washout/data/platforms/research.toml").read_text()
+    path = tmp_path / "rig.toml"
+    path.write_text(text.replace("leg_max = 1.2376", "leg_max = 1.0377"))
+    one_error(capsys, "simulate", "--scenario", "step", "--platform", path,
+              needles=(f"{path}: neutral leg length 1.0376 m", "at least 2 mm from each end"))
+    assert DEFAULT_MARGIN == 0.002

@@ -580,7 +580,7 @@ def test_terminal_escapes_in_a_name_comment_are_not_printed(tmp_path, capsys):
 
 def test_terminal_escapes_in_params_and_errors(tmp_path, capsys):
     path = tmp_path / "p.toml"
-    path.write_text('name = "\\u001b[2J"\n')
+    path.write_text('name = "\\u001b[2J"\n[tilt]\nenabled = true\n')
     code, out, err = run(capsys, "check", "--params", path)
     assert code == 0 and "\x1b" not in out
     path.write_text('"\\u001b]0;pwn\\u0007" = 1\n')

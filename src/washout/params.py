@@ -358,6 +358,10 @@ class WashoutParams:
     def from_toml(cls, path: str | Path) -> WashoutParams:
         path = Path(path)
         data = read_toml(path, error=ParameterError, what="parameter file")
+        if not set(data) - {"name"}:  # an empty (or truncated) file is not the defaults
+            raise ParameterError(
+                f"{path}: no parameters in the file (expected sections such as [scaling], "
+                "[translational], [tilt], [rotational], or a family's, e.g. [optimal])")
         data.setdefault("name", path.stem)
         try:
             return cls.from_dict(data, source=str(path))
@@ -526,6 +530,9 @@ def preset(name: str) -> WashoutParams:
 def load_params(spec: str | Path) -> WashoutParams:
     """A preset name or the path of a TOML file."""
     s = str(spec)
+    if not s.strip():  # (Path("") is the current folder)
+        raise ParameterError("parameters: expected a preset name or a .toml file, got an empty "
+                             "string")
     if s in all_presets():
         return preset(s)
     path = Path(s)

@@ -123,6 +123,9 @@ MAX_ACCELERATION = 1e5
 #: flat (neutral_height 1e-9 m) about 1e8. Beyond 1000 a leg-length error is magnified a
 #: thousandfold in the pose: the platform cannot hold some direction.
 MAX_CONDITION = 1e3
+#: Least distance (m) of the neutral leg length from either stroke end: the safety limiter's
+#: margin (:data:`washout.platform.limits.DEFAULT_MARGIN`), which needs neutral inside it.
+NEUTRAL_CLEARANCE = 0.002
 #: Smallest length (m), rate and acceleration capacity: 1 mm, 1 mm/s, 1 mm/s^2 (or mrad). A
 #: capacity of 1e-300 made every utilisation overflow to 1e299 percent.
 MIN_VALUE = 1e-3
@@ -238,10 +241,11 @@ class StewartPlatform:
                 f"leg limits: expected leg_min < leg_max, got leg_min={self.leg_min} m, "
                 f"leg_max={self.leg_max} m")
         L0 = self.neutral_leg_length()
-        if not self.leg_min < L0 < self.leg_max:
+        if not self.leg_min + NEUTRAL_CLEARANCE <= L0 <= self.leg_max - NEUTRAL_CLEARANCE:
             raise PlatformError(
                 f"neutral leg length {L0:.6g} m (from radii, spacings and neutral_height) must lie "
-                f"strictly inside [leg_min, leg_max] = [{self.leg_min}, {self.leg_max}] m")
+                f"inside [leg_min, leg_max] = [{self.leg_min}, {self.leg_max}] m, at least "
+                f"{NEUTRAL_CLEARANCE * 1e3:g} mm from each end (the safety limiter's margin)")
         c = self.neutral_condition()
         if not c <= MAX_CONDITION:
             raise PlatformError(
@@ -421,6 +425,9 @@ def load_platform(spec: str | Path | StewartPlatform) -> StewartPlatform:
     if isinstance(spec, StewartPlatform):
         return spec
     s = str(spec)
+    if not s.strip():  # (Path("") is the current folder)
+        raise PlatformError("platform: expected a preset name or a .toml file, got an empty "
+                            "string")
     if s in PLATFORM_PRESETS:
         return platform_preset(s)
     path = Path(s)

@@ -29,7 +29,7 @@ import numpy as np
 
 from washout.conventions import POSE_NAMES
 from washout.errors import PlatformError, TrajectoryError, UnreachablePoseError
-from washout.platform.geometry import StewartPlatform
+from washout.platform.geometry import NEUTRAL_CLEARANCE, StewartPlatform
 from washout.platform.kinematics import (
     CHUNK,
     _blocked,
@@ -53,8 +53,9 @@ __all__ = [
     "DEFAULT_MARGIN",
 ]
 
-#: Default safety margin (m) the limiter keeps from each stroke end.
-DEFAULT_MARGIN = 0.002
+#: Default safety margin (m) the limiter keeps from each stroke end (every platform's neutral
+#: leg length is at least this far inside its stroke: geometry.NEUTRAL_CLEARANCE).
+DEFAULT_MARGIN = NEUTRAL_CLEARANCE
 
 
 def stroke_margin(platform: StewartPlatform, pose) -> np.ndarray:
