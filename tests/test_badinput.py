@@ -260,3 +260,31 @@ def test_neutral_must_clear_the_limiter_margin(tmp_path, capsys):
     one_error(capsys, "simulate", "--scenario", "step", "--platform", path,
               needles=(f"{path}: neutral leg length 1.0376 m", "at least 2 mm from each end"))
     assert DEFAULT_MARGIN == 0.002
+
+
+@pytest.mark.parametrize("scale, unit, word", [(1e3, "ms", "milliseconds"),
+                                               (1e6, "us", "microseconds"),
+                                               (1e9, "ns", "nanoseconds")])
+def test_a_clock_in_ms_us_or_ns_is_named_and_read(tmp_path, capsys, scale, unit, word):
+    """A 100 Hz log with its time in microseconds was told to give --time-unit ms (which
+    left 10 s steps); us and ns are units now, and the hint names the one that fits."""
+    r = [f"{round(0.01 * k * scale)},0.{k % 10},0,-9.80665,0,0,0" for k in range(50)]
+    path = log(tmp_path, r)
+    one_error(capsys, "simulate", "--input", path, "--platform", "none",
+              needles=(f"if the time column is in {word}, give --time-unit {unit}",))
+    code, out, err = run(capsys, "simulate", "--input", path, "--platform", "none",
+                         "--time-unit", unit, "--json")
+    assert code == 0, err
+    import json
+
+    tr = json.loads(out)["trajectory"]
+    assert tr["samples"] == 50 and tr["rate_hz"] == pytest.approx(100.0)
+
+
+def test_a_seconds_log_read_in_ms_is_warned(tmp_path, capsys):
+    """``--time-unit ms`` on a 100 Hz log in s made a 100 kHz log of 0.5 ms, silently."""
+    path = log(tmp_path, rows(50))
+    code, out, err = run(capsys, "simulate", "--input", path, "--platform", "none",
+                         "--time-unit", "ms")
+    assert code == 0
+    assert "faster than 10000 Hz; if the time column is in seconds, give --time-unit s" in err

@@ -99,14 +99,15 @@ def test_500_rows_ending_at_1e6(tmp_path, capsys):
     t = np.linspace(0.0, 1e6, 500)
     t[1:-1] += np.random.default_rng(0).uniform(-1, 1, 498)  # not uniform: would be resampled
     path = csv_file(tmp_path, [rest(v) for v in t])
-    t0 = time.perf_counter()
-    one_error(capsys, "simulate", "--input", path, needles=(str(path), "gap"))
+    t0 = time.perf_counter()  # (a median step of 2000 s: refused as a unit error, up front)
+    one_error(capsys, "simulate", "--input", path, needles=(str(path), "samples every 2"))
     assert time.perf_counter() - t0 < 30  # refused up front, not after a long resampling
 
 
 def test_too_many_resampled_samples(tmp_path, capsys):
-    # gaps of ~9 s (each allowed) over 300 s at 10 kHz would make 3e6 samples
-    t = np.arange(0.0, 300.0, 9.0) + np.r_[0.0, np.random.default_rng(1).uniform(0, 0.5, 33)]
+    # a jittery 100 Hz log of 210 s resampled at 10 kHz would make 2.1e6 samples
+    t = np.arange(0.0, 210.0, 0.01)
+    t[1:] += np.random.default_rng(1).uniform(0, 0.004, t.size - 1)
     path = csv_file(tmp_path, [rest(v) for v in t])
     one_error(capsys, "simulate", "--input", path, "--rate", "10000",
               needles=(str(path), f"{MAX_RESAMPLED:,}", "--rate"))

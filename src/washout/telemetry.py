@@ -55,7 +55,8 @@ ANGLE_NAMES = ("roll", "pitch", "yaw")
 ACCEL_UNITS = {"m/s2": 1.0, "g": G, "ft/s2": 0.3048}
 RATE_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
-TIME_UNITS = {"s": 1.0, "ms": 1e-3}
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+_TIME_WORDS = {"s": "seconds", "ms": "milliseconds", "us": "microseconds", "ns": "nanoseconds"}
 
 #: Plausibility limits that trigger a warning (not an error): beyond these the units are
 #: probably wrong (a car or aircraft cab sees a few g and a few rad/s at most).
@@ -73,6 +74,9 @@ MAX_RESAMPLED = 2_000_000
 #: Largest log read, bytes: ~7 million rows of seven channels, three times what resampling may
 #: make (MAX_RESAMPLED); more is not one recording (or not a file: ``/dev/zero``).
 MAX_CSV_BYTES = 500_000_000
+#: Fastest plausible sample rate of a log, Hz (a warning beyond it: the time unit is probably
+#: too small, e.g. a log in s read with --time-unit ms); the fastest loop ``washout`` runs.
+MAX_PLAUSIBLE_SAMPLE_RATE = 10_000.0
 #: Largest Euler angle, rad (1.6e5 turns of an unwrapped yaw; trigonometry stays exact to 1e-10).
 MAX_ANGLE = 1e6
 
@@ -131,7 +135,7 @@ class CsvOptions:
         Unit of the angle columns.
     rate : float
         Sample rate (Hz) of the uniform grid used when the log's time steps are not uniform.
-    time_unit : {"s", "ms"}
+    time_unit : {"s", "ms", "us", "ns"}
         Unit of the time column.
     """
 
@@ -671,6 +675,17 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
             raise TrajectoryError(
                 f"{where}: fewer than {MIN_SAMPLES} samples after dropping duplicated "
                 f"timestamps (got {t.size})")
+    step = float(np.median(np.diff(t)))  # before resampling: a clock in ms gives steps of 10
+    if step > MAX_STEP:  # "s", which a gap check would name first
+        raise TrajectoryError(
+            f"{where}: samples every {step:.4g} s (the median step), slower than one per "
+            f"{MAX_STEP:g} s: motion cues (0.1-10 Hz) need a faster log"
+            f"{_time_unit_hint(step, options.time_unit)} (see the README's limits)")
+    if step < 1.0 / MAX_PLAUSIBLE_SAMPLE_RATE:
+        warnings.warn(
+            f"{where}: samples every {step:.4g} s (the median step), faster than "
+            f"{MAX_PLAUSIBLE_SAMPLE_RATE:g} Hz{_time_unit_hint(step, options.time_unit)}",
+            stacklevel=2)
     small = np.flatnonzero(np.diff(t) < MIN_STEP * (1 - 1e-6))  # rounding of printed times
     if small.size:
         i = int(small[0]) + 1
@@ -717,8 +732,8 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     if dt > MAX_STEP:
         raise TrajectoryError(
             f"{where}: samples every {dt:.4g} s, slower than one per {MAX_STEP:g} s: motion cues "
-            "(0.1-10 Hz) need a faster log; if the time column is in milliseconds, give "
-            "--time-unit ms (see the README's limits)")
+            f"(0.1-10 Hz) need a faster log{_time_unit_hint(dt, options.time_unit)} (see the "
+            "README's limits)")
     if abs(t[0]) > 1e7 * dt:
         warnings.warn(
             f"{where}: timestamps start at {t[0]:.6g} s (an absolute clock?); time re-based to "
@@ -758,11 +773,22 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
         raise TrajectoryError(f"{where}: {exc}{src}") from None
 
 
+def _time_unit_hint(step: float, unit: str) -> str:
+    """``"; if the time column is in microseconds, give --time-unit us"``: the unit that makes a
+    median step of ``step`` s (read in ``unit``) closest to 10 ms (100 Hz, in log scale), or ""
+    when that is ``unit`` itself."""
+    raw = step / TIME_UNITS[unit]
+    best = min(TIME_UNITS, key=lambda u: abs(math.log10(raw * TIME_UNITS[u] / 0.01)))
+    if best == unit:
+        return ""
+    return f"; if the time column is in {_TIME_WORDS[best]}, give --time-unit {best}"
+
+
 def _check_limits(data, options, lines, found, angles, where):
     """Refuse values beyond the plausible limits (README, "Limits"), naming line and column."""
     acc, rate = ACCEL_UNITS[options.accel_unit], RATE_UNITS[options.rate_unit]
     checks = [("t", TIME_UNITS[options.time_unit], MAX_TIME, "s",
-               "an absolute clock in ms, us or ns? convert it to s (or give --time-unit ms)")]
+               "an absolute clock in ms, us or ns? give --time-unit ms, us or ns")]
     checks += [(k, acc, MAX_SPECIFIC_FORCE, "m/s^2", "check --accel-unit")
                for k in ("fx", "fy", "fz")]
     checks += [(k, rate, MAX_ANGULAR_VELOCITY, "rad/s", "check --rate-unit")

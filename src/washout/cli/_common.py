@@ -21,6 +21,7 @@ MAX_RATE = 10_000.0
 
 def add_input_options(parser: argparse.ArgumentParser, *, multiple: bool = False) -> None:
     """``--scenario NAME | --input FILE.csv`` and the CSV column, unit and gravity options."""
+    from washout import telemetry
     g = parser.add_argument_group("input (one of --scenario or --input)")
     src = g.add_mutually_exclusive_group(required=False)
     src.add_argument("--scenario", metavar="NAME",
@@ -41,7 +42,7 @@ def add_input_options(parser: argparse.ArgumentParser, *, multiple: bool = False
                         "yaw=oriYaw")
     g.add_argument("--angle-unit", choices=("rad", "deg"), default="rad",
                    help="unit of the --angles columns (default rad)")
-    g.add_argument("--time-unit", choices=("s", "ms"), default="s",
+    g.add_argument("--time-unit", choices=tuple(telemetry.TIME_UNITS), default="s",
                    help="unit of the time column (default s)")
     g.add_argument("--rate", type=float, default=100.0, metavar="HZ",
                    help="sample rate of scenarios and of resampled logs (default 100)")
