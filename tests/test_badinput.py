@@ -288,3 +288,40 @@ def test_a_seconds_log_read_in_ms_is_warned(tmp_path, capsys):
                          "--time-unit", "ms")
     assert code == 0
     assert "faster than 10000 Hz; if the time column is in seconds, give --time-unit s" in err
+
+
+# --------------------------------------------------------------------- network endpoints
+
+def test_udp_output_resolves_once_and_names_a_bad_host():
+    """A host that does not resolve raised socket.gaierror ("[Errno -2] Name or service not
+    known", no host named) at the first send, inside the loop; an IPv6 address failed with
+    "Address family for hostname not supported"; a name was looked up at every tick."""
+    import socket
+
+    from washout import links
+
+    with pytest.raises(links.LinkError, match=r"udp://nohost\.invalid:5: cannot resolve "
+                                              r"'nohost\.invalid'"):
+        links.UdpOutput("nohost.invalid", 5)
+    rx = links.UdpInput("127.0.0.1", 0)
+    try:
+        out = links.UdpOutput("localhost", rx.address[1])
+        assert out.target[0] in ("127.0.0.1", "::1")  # an address: no lookup per send
+        out.close()
+        out = links.UdpOutput("127.0.0.1", rx.address[1])
+        out.write(b"hello")
+        rx.wait(5)
+        assert [d for d, _ in rx.poll(0.0)] == [b"hello"]
+        out.close()
+    finally:
+        rx.close()
+    if socket.has_ipv6:
+        try:
+            links.UdpOutput("::1", 9).close()
+        except OSError:  # no IPv6 on this machine
+            pass
+
+
+def test_run_gentle_names_the_option(capsys):
+    one_error(capsys, "run", "--input", "-", "--gentle", "0",
+              needles=("--gentle: expected a fraction in (0, 1], got 0.0",))

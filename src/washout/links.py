@@ -262,8 +262,17 @@ class UdpOutput:
     """Send each write as one datagram to ``(host, port)``."""
 
     def __init__(self, host: str, port: int):
-        self.target = (host, port)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # resolved once (sendto with a host name looks it up at every tick) and here, so that
+        # a bad name is one error before the loop starts, not an exception in it
+        try:
+            infos = socket.getaddrinfo(host, port, 0, socket.SOCK_DGRAM)
+        except (socket.gaierror, UnicodeError) as exc:
+            why = getattr(exc, "strerror", None) or exc
+            raise LinkError(f"udp://{host}:{port}: cannot resolve {host!r} ({why})") from None
+        family, _, _, _, self.target = infos[0]
+        self.sock = socket.socket(family, socket.SOCK_DGRAM)
+        if family == socket.AF_INET:  # a rig may listen on the LAN's broadcast address
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
         self.sock.setblocking(False)
 
     def write(self, data: bytes) -> None:

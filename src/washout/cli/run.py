@@ -161,6 +161,8 @@ def run(args) -> int:
         v = getattr(args, name)
         if not (v >= 0):
             raise UsageError(f"--{name}: expected a time >= 0 s, got {v}")
+    if not (0 < args.gentle <= 1):
+        raise UsageError(f"--gentle: expected a fraction in (0, 1], got {args.gentle}")
     if args.seconds is not None and not (args.seconds > 0):
         raise UsageError(f"--seconds: expected a time > 0 s, got {args.seconds}")
     platform = need_platform(args)
