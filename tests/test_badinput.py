@@ -325,3 +325,12 @@ def test_udp_output_resolves_once_and_names_a_bad_host():
 def test_run_gentle_names_the_option(capsys):
     one_error(capsys, "run", "--input", "-", "--gentle", "0",
               needles=("--gentle: expected a fraction in (0, 1], got 0.0",))
+
+
+# ------------------------------------------------------------------------------- outputs
+
+@pytest.mark.skipif(not __import__("os").path.exists("/dev/full"), reason="no /dev/full")
+def test_a_full_device_is_named(capsys):
+    """``--output /dev/full`` said ``[Errno 28] No space left on device`` naming nothing."""
+    one_error(capsys, "simulate", "--scenario", "step", "--platform", "none", "--output",
+              "/dev/full", needles=("No space left on device: /dev/full",))

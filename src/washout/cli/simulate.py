@@ -169,8 +169,13 @@ def _rows_target(path):
         return
     real = _io.resolve_target(path)
     if _io._special(real):
-        with open(real, "w", encoding="utf-8", newline="") as fh:
-            yield fh
+        try:
+            with open(real, "w", encoding="utf-8", newline="") as fh:
+                yield fh
+        except OSError as exc:  # e.g. /dev/full: the error names the path asked for
+            if exc.filename is not None:
+                raise
+            raise _io._naming(exc, str(path)) from None
         return
     with _io.atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8", newline="") as fh:
         yield fh
