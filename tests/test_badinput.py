@@ -334,3 +334,25 @@ def test_a_full_device_is_named(capsys):
     """``--output /dev/full`` said ``[Errno 28] No space left on device`` naming nothing."""
     one_error(capsys, "simulate", "--scenario", "step", "--platform", "none", "--output",
               "/dev/full", needles=("No space left on device: /dev/full",))
+
+
+# ------------------------------------------------------------------------------- options
+
+def test_simulate_takes_one_input(tmp_path, capsys):
+    """``simulate --input a.csv --input b.csv`` read b alone, silently."""
+    a = log(tmp_path, rows(), name="a.csv")
+    one_error(capsys, "simulate", "--input", a, "--input", a,
+              needles=("--input: given twice",))
+
+
+@pytest.mark.parametrize("command", ["stream", "run"])
+def test_loop_rate_below_one_hertz_is_refused(capsys, command):
+    """``stream --rate 1e-9`` ran a loop whose step was 30 years."""
+    argv = [command, "--rate", "1e-9"] + (["--input", "-"] if command == "run" else [])
+    one_error(capsys, *argv, needles=("--rate: expected a rate in [1, 10000] Hz",))
+
+
+def test_stream_input_folder_is_named(tmp_path, capsys):
+    """``stream --input DIR`` said ``[Errno 21] Is a directory`` naming nothing."""
+    one_error(capsys, "stream", "--input", tmp_path,
+              needles=(f"--input {tmp_path}: cannot read (Is a directory)",))

@@ -19,6 +19,17 @@ from washout.trajectory import Trajectory
 MAX_RATE = 10_000.0
 
 
+def check_loop_rate(rate: float, option: str = "--rate") -> float:
+    """A loop rate of ``run`` or ``stream`` in [1, MAX_RATE] Hz, checked before any work (as
+    ``--rate`` of scenarios and resampled logs: below 1 Hz no cue is sampled)."""
+    from washout.trajectory import MAX_STEP
+
+    if not (1.0 / MAX_STEP <= rate <= MAX_RATE):
+        raise UsageError(f"{option}: expected a rate in [{1.0 / MAX_STEP:g}, {MAX_RATE:g}] Hz, "
+                         f"got {rate}")
+    return rate
+
+
 def add_input_options(parser: argparse.ArgumentParser, *, multiple: bool = False) -> None:
     """``--scenario NAME | --input FILE.csv`` and the CSV column, unit and gravity options."""
     from washout import telemetry
@@ -26,7 +37,7 @@ def add_input_options(parser: argparse.ArgumentParser, *, multiple: bool = False
     src = g.add_mutually_exclusive_group(required=False)
     src.add_argument("--scenario", metavar="NAME",
                      help="a built-in scenario (see `washout scenarios`)")
-    src.add_argument("--input", metavar="FILE.csv", action="append" if multiple else "store",
+    src.add_argument("--input", metavar="FILE.csv", action="append" if multiple else _Once,
                      help="a telemetry CSV" + (" (repeat for several)" if multiple else ""))
     g.add_argument("--columns", metavar="MAP",
                    help="column mapping, e.g. t=Timestamp,fx=accSurge,fy=accSway,fz=accHeave")
@@ -49,6 +60,17 @@ def add_input_options(parser: argparse.ArgumentParser, *, multiple: bool = False
     if not multiple:  # commands that tune take --seed for the optimizer, --scenario-seed here
         g.add_argument("--seed", type=int, default=None,
                        help="seed of random scenarios (white-noise)")
+
+
+class _Once(argparse.Action):
+    """``store`` that refuses a second value: ``simulate --input a.csv --input b.csv`` read b
+    alone, silently."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if getattr(namespace, self.dest, None) is not None:
+            parser.error(f"{option_string}: given twice; this command reads one (optimize and "
+                         "report take several)")
+        setattr(namespace, self.dest, values)
 
 
 def load_trajectories(args) -> list[Trajectory]:

@@ -115,9 +115,7 @@ def tune(args) -> None:
 
 
 def check_rate(args) -> None:
-    if not (0 < args.rate <= _common.MAX_RATE):
-        raise UsageError(f"--rate: expected a rate in (0, {_common.MAX_RATE:g}] Hz, "
-                         f"got {args.rate}")
+    _common.check_loop_rate(args.rate)
 
 
 def make_format(args):

@@ -72,9 +72,7 @@ def run(args) -> int:
 
     from washout.realtime import MotionPipeline
 
-    if not (0 < args.rate <= _common.MAX_RATE):
-        raise UsageError(f"--rate: expected a rate in (0, {_common.MAX_RATE:g}] Hz, "
-                         f"got {args.rate}")
+    _common.check_loop_rate(args.rate)
     if not (args.hold >= 0):
         raise UsageError(f"--hold: expected a time >= 0 s (inf: hold forever), got {args.hold}")
     platform = _common.platform_from_args(args)
@@ -86,7 +84,13 @@ def run(args) -> int:
         fd, close = None, False
         read = _reader(sys.stdin)
     else:
-        fd, close = os.open(args.input, os.O_RDONLY), True
+        try:
+            fd, close = os.open(args.input, os.O_RDONLY), True
+            if os.path.isdir(args.input):
+                os.close(fd)
+                raise IsADirectoryError(21, "Is a directory")
+        except OSError as exc:
+            raise UsageError(f"--input {args.input}: cannot read ({exc.strerror})") from None
         read = _reader(fd)
     out = sys.stdout
     try:
