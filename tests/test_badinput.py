@@ -356,3 +356,9 @@ def test_stream_input_folder_is_named(tmp_path, capsys):
     """``stream --input DIR`` said ``[Errno 21] Is a directory`` naming nothing."""
     one_error(capsys, "stream", "--input", tmp_path,
               needles=(f"--input {tmp_path}: cannot read (Is a directory)",))
+
+
+def test_pareto_algorithm_named_twice(capsys):
+    """``--algorithms mofwa,mofwa`` ran it twice and reported two rows of one name."""
+    one_error(capsys, "pareto", "--problem", "zdt1", "--algorithms", "mofwa,random,mofwa",
+              "--budget", "10", "--seeds", "1", needles=("'mofwa' is named twice",))

@@ -61,6 +61,9 @@ def run(args) -> int:
             raise ParameterError(
                 f"unknown algorithm {name!r}; expected some of {', '.join(ALGORITHMS)}"
             )
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:  # (it ran twice and was reported as two rows of one name)
+        raise ParameterError(f"--algorithms: {twice[0]!r} is named twice")
     if not 1 <= args.budget <= 10**8:
         raise ParameterError(f"--budget must be 1 to 100000000 evaluations, got {args.budget}")
     if not 1 <= args.seeds <= 1000:
