@@ -362,3 +362,17 @@ def test_pareto_algorithm_named_twice(capsys):
     """``--algorithms mofwa,mofwa`` ran it twice and reported two rows of one name."""
     one_error(capsys, "pareto", "--problem", "zdt1", "--algorithms", "mofwa,random,mofwa",
               "--budget", "10", "--seeds", "1", needles=("'mofwa' is named twice",))
+
+
+def test_simulate_reads_a_log_from_stdin(monkeypatch, capsys):
+    """``--input -`` said ``No such file or directory: -``; errors name stdin."""
+    import json
+
+    text = HEADER + "\n" + "\n".join(rows(30)) + "\n"
+    monkeypatch.setattr("sys.stdin", io.StringIO(text))
+    code, out, err = run(capsys, "simulate", "--input", "-", "--platform", "none", "--json")
+    assert code == 0, err
+    assert json.loads(out)["trajectory"]["samples"] == 30
+    monkeypatch.setattr("sys.stdin", io.StringIO(text.replace("0.7,", "nan,")))
+    one_error(capsys, "simulate", "--input", "-", "--platform", "none",
+              needles=("stdin, line 9, column 'fx': value is not finite",))

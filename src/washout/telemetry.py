@@ -465,7 +465,7 @@ def _resolve_columns(header, options: CsvOptions, where: str):
 
 def _read_table(path: Path, options: CsvOptions):
     """Parse the file into float columns; returns (found, angles, data, line numbers, decimals)."""
-    where = str(path)
+    where = "stdin" if str(path) == "-" else str(path)
     raw = _read_bytes(path)
     try:
         text = raw.decode("utf-8-sig")
@@ -553,10 +553,24 @@ def _width(cells) -> int:
     return n
 
 
+def _open_log(path: Path):
+    """The log's binary stream: the file, or standard input for ``-`` (not closed)."""
+    import contextlib
+    import io
+    import sys
+
+    if str(path) != "-":
+        return open(path, "rb")  # noqa: SIM115 - the caller's with closes it
+    stream = getattr(sys.stdin, "buffer", None)
+    if stream is None:  # a text stream (a test's StringIO)
+        stream = io.BytesIO(sys.stdin.read().encode("utf-8"))
+    return contextlib.nullcontext(stream)
+
+
 def _read_bytes(path: Path) -> bytes:
     """The file's bytes, refusing early what cannot be a CSV log: more than MAX_CSV_BYTES, or a
-    binary file (NUL bytes in the first 64 kB, as in ``/dev/zero``)."""
-    with open(path, "rb") as fh:
+    binary file (NUL bytes in the first 64 kB, as in ``/dev/zero``). ``-`` is standard input."""
+    with _open_log(path) as fh:
         head = fh.read(65536)
         if b"\x00" in head and not head.startswith((b"\xff\xfe", b"\xfe\xff")):
             raise TrajectoryError(f"{path}: a binary file (NUL bytes), not a CSV text log (if it "
@@ -600,7 +614,7 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     Parameters
     ----------
     path : str or os.PathLike
-        The file. One header row; comment lines starting with ``#`` and blank lines are skipped;
+        The file (``-``: standard input). One header row; comment lines starting with ``#`` and blank lines are skipped;
         an optional UTF-8 byte-order mark, whitespace around cells and ``;`` or tab delimiters
         (detected from the header) are accepted.
     options : CsvOptions, optional
@@ -641,7 +655,7 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     if not isinstance(options, CsvOptions):
         raise TrajectoryError(f"options must be a CsvOptions, got {type(options).__name__}")
     path = Path(path)
-    where = str(path)
+    where = "stdin" if str(path) == "-" else str(path)
     found, angles, data, lines, decimals = _read_table(path, options)
     t = data["t"] * TIME_UNITS[options.time_unit]
     _check_limits(data, options, lines, found, angles, where)
@@ -764,7 +778,7 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     _check_magnitudes(f, rates, where)
 
     if name is None:
-        name = _name_from_comments(path) or path.stem
+        name = "stdin" if str(path) == "-" else (_name_from_comments(path) or path.stem)
     att0 = (0.0, 0.0, 0.0) if euler is None else tuple(float(v) for v in euler[0])
     try:
         return Trajectory(t, f, rates, name=name, initial_attitude=att0)

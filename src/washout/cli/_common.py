@@ -92,6 +92,9 @@ def load_trajectories(args) -> list[Trajectory]:
         raise UsageError("give --scenario NAME or --input FILE.csv")
     if isinstance(inputs, str):
         inputs = [inputs]
+    if list(inputs).count("-") > 1:
+        raise UsageError("--input -: standard input can be read once; give the other logs as "
+                         "files")
     opts = telemetry.CsvOptions(
         columns=telemetry.parse_mapping(args.columns) if args.columns else {},
         accel_unit=args.accel_unit, rate_unit=args.rate_unit,
