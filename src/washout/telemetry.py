@@ -614,9 +614,9 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     Parameters
     ----------
     path : str or os.PathLike
-        The file (``-``: standard input). One header row; comment lines starting with ``#`` and blank lines are skipped;
-        an optional UTF-8 byte-order mark, whitespace around cells and ``;`` or tab delimiters
-        (detected from the header) are accepted.
+        The file (``-``: standard input). One header row; comment lines starting with ``#``
+        and blank lines are skipped; an optional UTF-8 byte-order mark, whitespace around cells
+        and ``;`` or tab delimiters (detected from the header) are accepted.
     options : CsvOptions, optional
         Column mapping, units, gravity and angle handling; default :class:`CsvOptions()`.
     name : str, optional
