@@ -376,3 +376,17 @@ def test_simulate_reads_a_log_from_stdin(monkeypatch, capsys):
     monkeypatch.setattr("sys.stdin", io.StringIO(text.replace("0.7,", "nan,")))
     one_error(capsys, "simulate", "--input", "-", "--platform", "none",
               needles=("stdin, line 9, column 'fx': value is not finite",))
+
+
+def test_stream_says_when_lines_cannot_be_used(monkeypatch, capsys):
+    """Data in another delimiter than the header's made every line bad input, said nowhere
+    but in the input_ok column."""
+    text = "fx,fy,fz,wx,wy,wz\n" + REST + "\n" + "0;0;-9.8;0;0;0\n" * 3 + REST + "\n"
+    monkeypatch.setattr("sys.stdin", io.StringIO(text))
+    code, out, err = run(capsys, "stream")
+    assert code == 0
+    assert err.splitlines() == [
+        "washout: warning: sample 2 ('0;0;-9.8;0;0;0') could not be used (not 6 numbers, NaN, "
+        "or beyond the limits): held, then rest; later ones are flagged input_ok = 0",
+        "washout: warning: 3 of 5 samples could not be used (input_ok = 0)"]
+    assert [ln[-1] for ln in out.splitlines()[1:]] == ["1", "0", "0", "0", "1"]

@@ -30,7 +30,7 @@ import os
 import sys
 
 from washout.cli import UsageError, _common
-from washout.conventions import POSE_NAMES
+from washout.conventions import DOF_NAMES, POSE_NAMES
 
 #: Bytes read at a time (whatever has arrived, up to this).
 BLOCK = 1 << 16
@@ -101,6 +101,7 @@ def run(args) -> int:
         out.flush()
         row = ",".join(["%.9g"] * 6) + ",%d,%d\n"
         legs = args.output == "legs"
+        n_lines = n_bad = 0
         for block in itertools.chain([first], lines):
             if len(block) < BATCH:  # a line that arrives alone is answered at once, as is
                 X = [_parse(line, delim, idx) for line in block]
@@ -110,6 +111,13 @@ def run(args) -> int:
             V = np.column_stack([L if legs else pose, lim, ok])
             out.write((row * len(V)) % tuple(V.ravel().tolist()))  # one string, one write
             out.flush()
+            if not n_bad and not np.all(ok):  # once: a wrong delimiter makes every line bad
+                k = int(np.argmin(ok))
+                _warn(f"sample {n_lines + k + 1} ({_shown(block[k])}) could not be used (not "
+                      f"{len(DOF_NAMES)} numbers, NaN, or beyond the limits): held, then rest; "
+                      "later ones are flagged input_ok = 0")
+            n_lines += len(block)
+            n_bad += len(block) - int(np.count_nonzero(ok))
     except BrokenPipeError:  # the reader went away: stop quietly
         with contextlib.suppress(OSError):
             sys.stdout = open(os.devnull, "w")  # noqa: SIM115
@@ -117,7 +125,21 @@ def run(args) -> int:
     finally:
         if close:
             os.close(fd)
+    if n_bad:
+        _warn(f"{n_bad} of {n_lines} samples could not be used (input_ok = 0)")
     return 0
+
+
+def _warn(text: str) -> None:
+    import warnings
+
+    warnings.warn(text, stacklevel=3)
+
+
+def _shown(line: str) -> str:
+    from washout._validate import printable
+
+    return repr(printable(line, 40))
 
 
 def _parse(line: str, delim: str, idx) -> tuple:
@@ -200,7 +222,6 @@ def _keep(raw: bytes) -> list[str]:
 
 def _header(lines) -> tuple[list[int], str, list[str]]:
     """The DOF columns and delimiter named by the first line, and the lines after it."""
-    from washout.conventions import DOF_NAMES
     from washout.packets import PacketError
     from washout.packets.csvline import read_header
 
