@@ -390,3 +390,23 @@ def test_stream_says_when_lines_cannot_be_used(monkeypatch, capsys):
         "or beyond the limits): held, then rest; later ones are flagged input_ok = 0",
         "washout: warning: 3 of 5 samples could not be used (input_ok = 0)"]
     assert [ln[-1] for ln in out.splitlines()[1:]] == ["1", "0", "0", "0", "1"]
+
+
+def test_logs_of_one_name_keep_apart(tmp_path):
+    """``lap1/log.csv`` and ``lap2/log.csv`` were both 'log': results keyed by name (optimize's
+    validation scores, the report's tables) kept one of them, silently."""
+    import argparse
+
+    from washout.cli import _common
+
+    paths = []
+    for k, lap in enumerate(("lap1", "lap2")):
+        (tmp_path / lap).mkdir()
+        paths.append(str(log(tmp_path / lap, rows(10 + k))))
+    args = argparse.Namespace(scenario=None, input=paths, columns=None, accel_unit="m/s2",
+                              rate_unit="rad/s", gravity_included=True, angles=None,
+                              angle_unit="rad", rate=100.0, time_unit="s", seed=None)
+    a, b = _common.load_trajectories(args)
+    assert (a.name, b.name) == tuple(paths) and (a.n, b.n) == (10, 11)
+    args.input = [paths[0]]
+    assert _common.load_trajectories(args)[0].name == "log"  # a name alone is kept

@@ -102,7 +102,20 @@ def load_trajectories(args) -> list[Trajectory]:
         angles=telemetry.parse_mapping(args.angles) if args.angles else None,
         angle_unit=args.angle_unit, rate=rate, time_unit=args.time_unit,
     )
-    return [telemetry.read_csv(p, opts) for p in inputs]
+    trajectories = [telemetry.read_csv(p, opts) for p in inputs]
+    return _distinct_names(trajectories, inputs)
+
+
+def _distinct_names(trajectories: list[Trajectory], inputs) -> list[Trajectory]:
+    """Logs of the same name (``lap1/log.csv`` and ``lap2/log.csv``) renamed by their paths:
+    results are keyed by name, and one log's figures replaced the other's silently."""
+    import dataclasses
+
+    from washout._validate import printable
+
+    names = [tr.name for tr in trajectories]
+    return [dataclasses.replace(tr, name=printable(str(p), 100)) if names.count(tr.name) > 1
+            else tr for tr, p in zip(trajectories, inputs, strict=True)]
 
 
 def add_params_options(parser: argparse.ArgumentParser, default: str = "utias") -> None:
