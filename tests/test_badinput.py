@@ -410,3 +410,16 @@ def test_logs_of_one_name_keep_apart(tmp_path):
     assert (a.name, b.name) == tuple(paths) and (a.n, b.n) == (10, 11)
     args.input = [paths[0]]
     assert _common.load_trajectories(args)[0].name == "log"  # a name alone is kept
+
+
+@pytest.mark.parametrize("second, needle", [
+    ("s,m/s2,m/s2,m/s2,rad/s,rad/s,rad/s", "got 's': a second header row (of units?)"),
+    ("2024-01-01T12:00:00.00,0,0,-9.8,0,0,0", "a date or clock time? give the time in seconds"),
+    ("12:00:00.01,0,0,-9.8,0,0,0", "a date or clock time?"),
+])
+def test_what_a_non_number_probably_is(tmp_path, capsys, second, needle):
+    """A row of units under the header and a time column of dates are common in exported
+    logs; the message said only 'expected a number'."""
+    path = log(tmp_path, [second] + rows(5))
+    one_error(capsys, "simulate", "--input", path, needles=("log.csv, line 2, column 't'",
+                                                            needle))

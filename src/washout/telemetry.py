@@ -293,6 +293,18 @@ def _sniff_delimiter(header_line: str) -> str:
 
 
 _DECIMAL_COMMA = re.compile(r"[-+]?\d+,\d+")
+_DATE_TIME = re.compile(r"\d{4}-\d\d-\d\d|\d{1,2}:\d\d(:\d\d)?")
+
+
+def _cell_hint(cell: str, cells: list[str], key: str, *, first: bool) -> str:
+    """What a cell that is not a number probably is, for the message ("" if nothing fits)."""
+    if _DECIMAL_COMMA.fullmatch(cell):
+        return ": a decimal comma? write numbers with a decimal point"
+    if key == "t" and _DATE_TIME.search(cell):
+        return ": a date or clock time? give the time in seconds (a number), or ms/us/ns"
+    if first and not any(_is_number(c) for c in cells if c.strip()):
+        return ": a second header row (of units?): remove it, or make it a comment with #"
+    return ""
 
 
 def _is_number(text: str) -> bool:
@@ -492,6 +504,7 @@ def _read_table(path: Path, options: CsvOptions):
     reader = csv.reader(lines, delimiter=delimiter)
     t_index = found["t"][0]
     width = _width(header)  # fields a row may have: the header's, or the first row's
+    data_rows = 0
     while True:
         start = len(numbers)  # the row's first line is the next one the reader takes
         try:
@@ -529,8 +542,7 @@ def _read_table(path: Path, options: CsvOptions):
             try:
                 value = float(cell)
             except ValueError:
-                hint = (": a decimal comma? write numbers with a decimal point"
-                        if _DECIMAL_COMMA.fullmatch(cell) else "")
+                hint = _cell_hint(cell, cells, key, first=not data_rows)
                 raise TrajectoryError(
                     f"{where}, line {lineno}, column {printable(label, 60)!r}: expected a number, "
                     f"got '{printable(cell, 40)}'{hint}") from None
@@ -540,6 +552,7 @@ def _read_table(path: Path, options: CsvOptions):
                 )
             rows[key].append(sign * value)
         time_cells.append(cells[t_index].strip())
+        data_rows += 1
     data = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
     decimals = [_decimals(c) for c in time_cells]
     return found, angles, data, np.asarray(row_lines, dtype=int), decimals
