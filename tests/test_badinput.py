@@ -423,3 +423,26 @@ def test_what_a_non_number_probably_is(tmp_path, capsys, second, needle):
     path = log(tmp_path, [second] + rows(5))
     one_error(capsys, "simulate", "--input", path, needles=("log.csv, line 2, column 't'",
                                                             needle))
+
+
+@pytest.mark.parametrize("family", ["optimal", "nonlinear"])
+@pytest.mark.parametrize("key, value", [("position", 1e-308), ("acceleration", 1e308),
+                                        ("rate_error", 1e-12), ("bandwidth", 1e300)])
+def test_lq_scales_are_bounded(tmp_path, capsys, family, key, value):
+    """Bryson scales of 1e-308 or 1e308 (a fuzzed file) ended in numpy's 'array must not
+    contain infs or NaNs', a LinAlgError or an internal OverflowError."""
+    from washout.params import preset
+
+    p = preset(family)
+    text = p.to_toml_string()
+    data = p.to_dict()
+    old = data[family][key]
+    new = value if key == "bandwidth" else [value] * 3
+    path = tmp_path / "p.toml"
+    import tomli_w
+
+    data[family][key] = new
+    path.write_text(tomli_w.dumps(data))
+    assert text != path.read_text() and old != new
+    one_error(capsys, "check", "--params", path, needles=(f"{family}.{key}: expected",
+                                                          "Bryson scale"))

@@ -90,8 +90,25 @@ from washout.params import CueingFamily, WashoutParams
 _RAD = math.radians
 
 
+#: Largest ratio of a Bryson scale to 1 (either way): weights 1/scale^2 within 1e-8..1e8.
+#: Scales of 1e-12 or 1e8 made the Riccati solution singular or non-finite (LinAlgError,
+#: NaN poles, OverflowError); the tuning bounds (_BOUNDS) are well inside.
+MAX_SCALE = 1e4
+_WHY_SCALE = (" (a Bryson scale beyond 1e4, or below 1e-4, weighs its term by more than "
+              "1e8 against the others: the Riccati equation cannot be solved)")
+
+
 def _pos3(value, name):
-    return numbers(value, name, n=3, positive=True)
+    v = numbers(value, name, n=3, positive=True, maximum=MAX_SCALE, why=_WHY_SCALE)
+    _at_least(v, name)
+    return v
+
+
+def _at_least(values, name):
+    low = [float(x) for x in np.atleast_1d(values) if x < 1.0 / MAX_SCALE]
+    if low:
+        raise ParameterError(f"{name}: expected values of at least {1.0 / MAX_SCALE:g}, got "
+                             f"{low[0]!r}{_WHY_SCALE}")
 
 
 @dataclass(frozen=True)
@@ -130,7 +147,9 @@ class OptimalParams(CueingFamily):
                                                  f"{self.section}.{name}"))
         object.__setattr__(self, "bandwidth", number(self.bandwidth,
                                                      f"{self.section}.bandwidth",
-                                                     positive=True))
+                                                     positive=True, maximum=MAX_SCALE,
+                                                     why=_WHY_SCALE))
+        _at_least(self.bandwidth, f"{self.section}.bandwidth")
 
     # -- the hook ---------------------------------------------------------------------------
     def run(self, params, trajectory, *, vehicle_rates=None, compiled=None):
