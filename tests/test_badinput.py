@@ -446,3 +446,20 @@ def test_lq_scales_are_bounded(tmp_path, capsys, family, key, value):
     assert text != path.read_text() and old != new
     one_error(capsys, "check", "--params", path, needles=(f"{family}.{key}: expected",
                                                           "Bryson scale"))
+
+
+@pytest.mark.parametrize("key, value", [("force_error", 1e-300), ("position_range", 1e300),
+                                        ("gain_min", 1e-300)])
+def test_adaptive_scales_are_bounded(tmp_path, capsys, key, value):
+    """An error scale or range of 1e-300 divided by zero in the adaptive law, 1e300
+    overflowed: internal errors."""
+    import tomli_w
+
+    from washout.params import preset
+
+    data = preset("adaptive").to_dict()
+    data["adaptive"][key] = value if key == "gain_min" else [value] * 3
+    path = tmp_path / "p.toml"
+    path.write_text(tomli_w.dumps(data))
+    one_error(capsys, "simulate", "--scenario", "braking", "--params", path,
+              needles=(f"adaptive.{key}: expected",))

@@ -130,8 +130,20 @@ def _nonneg(v, n, name):
     return numbers(v, name, n=n, nonneg=True)
 
 
+#: Largest ratio of an error scale or motion range to 1 (either way): its weight 1/x^2 within
+#: 1e-8..1e8 (1e-300 divided by zero in the gradient, 1e300 overflowed).
+MAX_SCALE = 1e4
+_WHY_SCALE = (" (a scale beyond 1e4, or below 1e-4, weighs its term by more than 1e8 "
+              "against the others)")
+
+
 def _pos(v, n, name):
-    return numbers(v, name, n=n, positive=True)
+    out = numbers(v, name, n=n, positive=True, maximum=MAX_SCALE, why=_WHY_SCALE)
+    low = [x for x in out if x < 1.0 / MAX_SCALE]
+    if low:
+        raise ParameterError(f"{name}: expected values of at least {1.0 / MAX_SCALE:g}, got "
+                             f"{low[0]!r}{_WHY_SCALE}")
+    return out
 
 
 @dataclass(frozen=True)
@@ -176,6 +188,9 @@ class AdaptiveParams(CueingFamily):
                      "angle_range"):
             object.__setattr__(self, name, _pos(getattr(self, name), 3, f"{s}.{name}"))
         lo = number(self.gain_min, f"{s}.gain_min", positive=True)
+        if lo < 1.0 / MAX_SCALE:  # (1e-300 divided by zero)
+            raise ParameterError(f"{s}.gain_min: expected at least {1.0 / MAX_SCALE:g}, got "
+                                 f"{lo!r}")
         hi = number(self.gain_max, f"{s}.gain_max", positive=True)
         if not lo <= 1.0 <= hi:
             raise ParameterError(f"{s}: expected gain_min <= 1 <= gain_max, got "
