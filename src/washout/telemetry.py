@@ -55,7 +55,8 @@ ANGLE_NAMES = ("roll", "pitch", "yaw")
 ACCEL_UNITS = {"m/s2": 1.0, "g": G, "ft/s2": 0.3048}
 RATE_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
-TIME_UNITS = {"s": 1.0, "ms": 1e-3}
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+_TIME_WORDS = {"s": "seconds", "ms": "milliseconds", "us": "microseconds", "ns": "nanoseconds"}
 
 #: Plausibility limits that trigger a warning (not an error): beyond these the units are
 #: probably wrong (a car or aircraft cab sees a few g and a few rad/s at most).
@@ -73,6 +74,9 @@ MAX_RESAMPLED = 2_000_000
 #: Largest log read, bytes: ~7 million rows of seven channels, three times what resampling may
 #: make (MAX_RESAMPLED); more is not one recording (or not a file: ``/dev/zero``).
 MAX_CSV_BYTES = 500_000_000
+#: Fastest plausible sample rate of a log, Hz (a warning beyond it: the time unit is probably
+#: too small, e.g. a log in s read with --time-unit ms); the fastest loop ``washout`` runs.
+MAX_PLAUSIBLE_SAMPLE_RATE = 10_000.0
 #: Largest Euler angle, rad (1.6e5 turns of an unwrapped yaw; trigonometry stays exact to 1e-10).
 MAX_ANGLE = 1e6
 
@@ -131,7 +135,7 @@ class CsvOptions:
         Unit of the angle columns.
     rate : float
         Sample rate (Hz) of the uniform grid used when the log's time steps are not uniform.
-    time_unit : {"s", "ms"}
+    time_unit : {"s", "ms", "us", "ns"}
         Unit of the time column.
     """
 
@@ -155,6 +159,9 @@ class CsvOptions:
             object.__setattr__(
                 self, "angles", _check_mapping("angles (--angles)", self.angles, ANGLE_NAMES)
             )
+            if not self.angles:  # {} would excuse missing rate columns and derive zeros
+                raise TrajectoryError("angles (--angles): expected at least one of "
+                                      "roll=COLUMN, pitch=COLUMN, yaw=COLUMN, got none")
         if not isinstance(self.gravity_included, bool | np.bool_):
             raise TrajectoryError(
                 f"gravity_included must be True or False, got {self.gravity_included!r}"
@@ -286,6 +293,18 @@ def _sniff_delimiter(header_line: str) -> str:
 
 
 _DECIMAL_COMMA = re.compile(r"[-+]?\d+,\d+")
+_DATE_TIME = re.compile(r"\d{4}-\d\d-\d\d|\d{1,2}:\d\d(:\d\d)?")
+
+
+def _cell_hint(cell: str, cells: list[str], key: str, *, first: bool) -> str:
+    """What a cell that is not a number probably is, for the message ("" if nothing fits)."""
+    if _DECIMAL_COMMA.fullmatch(cell):
+        return ": a decimal comma? write numbers with a decimal point"
+    if key == "t" and _DATE_TIME.search(cell):
+        return ": a date or clock time? give the time in seconds (a number), or ms/us/ns"
+    if first and not any(_is_number(c) for c in cells if c.strip()):
+        return ": a second header row (of units?): remove it, or make it a comment with #"
+    return ""
 
 
 def _is_number(text: str) -> bool:
@@ -432,6 +451,14 @@ def _resolve_columns(header, options: CsvOptions, where: str):
             )
         angles[key] = hit
 
+    owner: dict[int, str] = {}
+    for key, (idx, _sign, label) in [*found.items(), *angles.items()]:
+        if idx in owner:
+            raise TrajectoryError(
+                f"{where}: {owner[idx]} and {key} both read column {printable(label, 60)!r}; "
+                "map each to a column of its own with --columns / --angles")
+        owner[idx] = key
+
     missing_t_f = [k for k in CANONICAL[:4] if k not in found]
     missing_w = [k for k in CANONICAL[4:] if k not in found]
     missing = missing_t_f + ([] if options.angles is not None else missing_w)
@@ -450,7 +477,7 @@ def _resolve_columns(header, options: CsvOptions, where: str):
 
 def _read_table(path: Path, options: CsvOptions):
     """Parse the file into float columns; returns (found, angles, data, line numbers, decimals)."""
-    where = str(path)
+    where = "stdin" if str(path) == "-" else str(path)
     raw = _read_bytes(path)
     try:
         text = raw.decode("utf-8-sig")
@@ -476,14 +503,29 @@ def _read_table(path: Path, options: CsvOptions):
     row_lines: list[int] = []
     reader = csv.reader(lines, delimiter=delimiter)
     t_index = found["t"][0]
+    width = _width(header)  # fields a row may have: the header's, or the first row's
+    data_rows = 0
     while True:
+        start = len(numbers)  # the row's first line is the next one the reader takes
         try:
             cells = next(reader)
         except StopIteration:
             break
         except csv.Error as exc:
-            raise TrajectoryError(f"{where}, line {numbers[-1]}: not a CSV row ({exc})") from None
-        lineno = numbers[-1]
+            raise TrajectoryError(f"{where}, line {numbers[start]}: not a CSV row "
+                                  f"({exc})") from None
+        lineno = numbers[start]
+        if len(numbers) - start > 1:  # a quote opened on this line runs on
+            raise TrajectoryError(
+                f"{where}, line {lineno}: a quoted field is not closed on its line (it runs on "
+                f"to line {numbers[-1]}): fix or remove the stray quote character")
+        if not row_lines:
+            width = max(width, _width(cells))
+        elif _width(cells) > width:
+            raise TrajectoryError(
+                f"{where}, line {lineno}: the row has {_width(cells)} fields, more than the "
+                f"header and the first row ({width}), so its columns cannot be matched to the "
+                "header: a decimal comma, or a delimiter inside a value?")
         row_lines.append(lineno)
         for key, (idx, sign, label) in wanted.items():
             if idx >= len(cells):
@@ -500,8 +542,7 @@ def _read_table(path: Path, options: CsvOptions):
             try:
                 value = float(cell)
             except ValueError:
-                hint = (": a decimal comma? write numbers with a decimal point"
-                        if _DECIMAL_COMMA.fullmatch(cell) else "")
+                hint = _cell_hint(cell, cells, key, first=not data_rows)
                 raise TrajectoryError(
                     f"{where}, line {lineno}, column {printable(label, 60)!r}: expected a number, "
                     f"got '{printable(cell, 40)}'{hint}") from None
@@ -511,15 +552,38 @@ def _read_table(path: Path, options: CsvOptions):
                 )
             rows[key].append(sign * value)
         time_cells.append(cells[t_index].strip())
+        data_rows += 1
     data = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
     decimals = [_decimals(c) for c in time_cells]
     return found, angles, data, np.asarray(row_lines, dtype=int), decimals
 
 
+def _width(cells) -> int:
+    """Number of fields of a row or header, trailing empty ones (``a,b,,``) not counted."""
+    n = len(cells)
+    while n and not cells[n - 1].strip():
+        n -= 1
+    return n
+
+
+def _open_log(path: Path):
+    """The log's binary stream: the file, or standard input for ``-`` (not closed)."""
+    import contextlib
+    import io
+    import sys
+
+    if str(path) != "-":
+        return open(path, "rb")  # noqa: SIM115 - the caller's with closes it
+    stream = getattr(sys.stdin, "buffer", None)
+    if stream is None:  # a text stream (a test's StringIO)
+        stream = io.BytesIO(sys.stdin.read().encode("utf-8"))
+    return contextlib.nullcontext(stream)
+
+
 def _read_bytes(path: Path) -> bytes:
     """The file's bytes, refusing early what cannot be a CSV log: more than MAX_CSV_BYTES, or a
-    binary file (NUL bytes in the first 64 kB, as in ``/dev/zero``)."""
-    with open(path, "rb") as fh:
+    binary file (NUL bytes in the first 64 kB, as in ``/dev/zero``). ``-`` is standard input."""
+    with _open_log(path) as fh:
         head = fh.read(65536)
         if b"\x00" in head and not head.startswith((b"\xff\xfe", b"\xfe\xff")):
             raise TrajectoryError(f"{path}: a binary file (NUL bytes), not a CSV text log (if it "
@@ -563,9 +627,9 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     Parameters
     ----------
     path : str or os.PathLike
-        The file. One header row; comment lines starting with ``#`` and blank lines are skipped;
-        an optional UTF-8 byte-order mark, whitespace around cells and ``;`` or tab delimiters
-        (detected from the header) are accepted.
+        The file (``-``: standard input). One header row; comment lines starting with ``#``
+        and blank lines are skipped; an optional UTF-8 byte-order mark, whitespace around cells
+        and ``;`` or tab delimiters (detected from the header) are accepted.
     options : CsvOptions, optional
         Column mapping, units, gravity and angle handling; default :class:`CsvOptions()`.
     name : str, optional
@@ -604,7 +668,7 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     if not isinstance(options, CsvOptions):
         raise TrajectoryError(f"options must be a CsvOptions, got {type(options).__name__}")
     path = Path(path)
-    where = str(path)
+    where = "stdin" if str(path) == "-" else str(path)
     found, angles, data, lines, decimals = _read_table(path, options)
     t = data["t"] * TIME_UNITS[options.time_unit]
     _check_limits(data, options, lines, found, angles, where)
@@ -638,6 +702,17 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
             raise TrajectoryError(
                 f"{where}: fewer than {MIN_SAMPLES} samples after dropping duplicated "
                 f"timestamps (got {t.size})")
+    step = float(np.median(np.diff(t)))  # before resampling: a clock in ms gives steps of 10
+    if step > MAX_STEP:  # "s", which a gap check would name first
+        raise TrajectoryError(
+            f"{where}: samples every {step:.4g} s (the median step), slower than one per "
+            f"{MAX_STEP:g} s: motion cues (0.1-10 Hz) need a faster log"
+            f"{_time_unit_hint(step, options.time_unit)} (see the README's limits)")
+    if step < 1.0 / MAX_PLAUSIBLE_SAMPLE_RATE:
+        warnings.warn(
+            f"{where}: samples every {step:.4g} s (the median step), faster than "
+            f"{MAX_PLAUSIBLE_SAMPLE_RATE:g} Hz{_time_unit_hint(step, options.time_unit)}",
+            stacklevel=2)
     small = np.flatnonzero(np.diff(t) < MIN_STEP * (1 - 1e-6))  # rounding of printed times
     if small.size:
         i = int(small[0]) + 1
@@ -684,8 +759,8 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     if dt > MAX_STEP:
         raise TrajectoryError(
             f"{where}: samples every {dt:.4g} s, slower than one per {MAX_STEP:g} s: motion cues "
-            "(0.1-10 Hz) need a faster log; if the time column is in milliseconds, give "
-            "--time-unit ms (see the README's limits)")
+            f"(0.1-10 Hz) need a faster log{_time_unit_hint(dt, options.time_unit)} (see the "
+            "README's limits)")
     if abs(t[0]) > 1e7 * dt:
         warnings.warn(
             f"{where}: timestamps start at {t[0]:.6g} s (an absolute clock?); time re-based to "
@@ -716,7 +791,7 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     _check_magnitudes(f, rates, where)
 
     if name is None:
-        name = _name_from_comments(path) or path.stem
+        name = "stdin" if str(path) == "-" else (_name_from_comments(path) or path.stem)
     att0 = (0.0, 0.0, 0.0) if euler is None else tuple(float(v) for v in euler[0])
     try:
         return Trajectory(t, f, rates, name=name, initial_attitude=att0)
@@ -725,11 +800,22 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
         raise TrajectoryError(f"{where}: {exc}{src}") from None
 
 
+def _time_unit_hint(step: float, unit: str) -> str:
+    """``"; if the time column is in microseconds, give --time-unit us"``: the unit that makes a
+    median step of ``step`` s (read in ``unit``) closest to 10 ms (100 Hz, in log scale), or ""
+    when that is ``unit`` itself."""
+    raw = step / TIME_UNITS[unit]
+    best = min(TIME_UNITS, key=lambda u: abs(math.log10(raw * TIME_UNITS[u] / 0.01)))
+    if best == unit:
+        return ""
+    return f"; if the time column is in {_TIME_WORDS[best]}, give --time-unit {best}"
+
+
 def _check_limits(data, options, lines, found, angles, where):
     """Refuse values beyond the plausible limits (README, "Limits"), naming line and column."""
     acc, rate = ACCEL_UNITS[options.accel_unit], RATE_UNITS[options.rate_unit]
     checks = [("t", TIME_UNITS[options.time_unit], MAX_TIME, "s",
-               "an absolute clock in ms, us or ns? convert it to s (or give --time-unit ms)")]
+               "an absolute clock in ms, us or ns? give --time-unit ms, us or ns")]
     checks += [(k, acc, MAX_SPECIFIC_FORCE, "m/s^2", "check --accel-unit")
                for k in ("fx", "fy", "fz")]
     checks += [(k, rate, MAX_ANGULAR_VELOCITY, "rad/s", "check --rate-unit")

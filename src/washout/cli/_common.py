@@ -19,13 +19,25 @@ from washout.trajectory import Trajectory
 MAX_RATE = 10_000.0
 
 
+def check_loop_rate(rate: float, option: str = "--rate") -> float:
+    """A loop rate of ``run`` or ``stream`` in [1, MAX_RATE] Hz, checked before any work (as
+    ``--rate`` of scenarios and resampled logs: below 1 Hz no cue is sampled)."""
+    from washout.trajectory import MAX_STEP
+
+    if not (1.0 / MAX_STEP <= rate <= MAX_RATE):
+        raise UsageError(f"{option}: expected a rate in [{1.0 / MAX_STEP:g}, {MAX_RATE:g}] Hz, "
+                         f"got {rate}")
+    return rate
+
+
 def add_input_options(parser: argparse.ArgumentParser, *, multiple: bool = False) -> None:
     """``--scenario NAME | --input FILE.csv`` and the CSV column, unit and gravity options."""
+    from washout import telemetry
     g = parser.add_argument_group("input (one of --scenario or --input)")
     src = g.add_mutually_exclusive_group(required=False)
     src.add_argument("--scenario", metavar="NAME",
                      help="a built-in scenario (see `washout scenarios`)")
-    src.add_argument("--input", metavar="FILE.csv", action="append" if multiple else "store",
+    src.add_argument("--input", metavar="FILE.csv", action="append" if multiple else _Once,
                      help="a telemetry CSV" + (" (repeat for several)" if multiple else ""))
     g.add_argument("--columns", metavar="MAP",
                    help="column mapping, e.g. t=Timestamp,fx=accSurge,fy=accSway,fz=accHeave")
@@ -41,13 +53,24 @@ def add_input_options(parser: argparse.ArgumentParser, *, multiple: bool = False
                         "yaw=oriYaw")
     g.add_argument("--angle-unit", choices=("rad", "deg"), default="rad",
                    help="unit of the --angles columns (default rad)")
-    g.add_argument("--time-unit", choices=("s", "ms"), default="s",
+    g.add_argument("--time-unit", choices=tuple(telemetry.TIME_UNITS), default="s",
                    help="unit of the time column (default s)")
     g.add_argument("--rate", type=float, default=100.0, metavar="HZ",
                    help="sample rate of scenarios and of resampled logs (default 100)")
     if not multiple:  # commands that tune take --seed for the optimizer, --scenario-seed here
         g.add_argument("--seed", type=int, default=None,
                        help="seed of random scenarios (white-noise)")
+
+
+class _Once(argparse.Action):
+    """``store`` that refuses a second value: ``simulate --input a.csv --input b.csv`` read b
+    alone, silently."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if getattr(namespace, self.dest, None) is not None:
+            parser.error(f"{option_string}: given twice; this command reads one (optimize and "
+                         "report take several)")
+        setattr(namespace, self.dest, values)
 
 
 def load_trajectories(args) -> list[Trajectory]:
@@ -69,6 +92,9 @@ def load_trajectories(args) -> list[Trajectory]:
         raise UsageError("give --scenario NAME or --input FILE.csv")
     if isinstance(inputs, str):
         inputs = [inputs]
+    if list(inputs).count("-") > 1:
+        raise UsageError("--input -: standard input can be read once; give the other logs as "
+                         "files")
     opts = telemetry.CsvOptions(
         columns=telemetry.parse_mapping(args.columns) if args.columns else {},
         accel_unit=args.accel_unit, rate_unit=args.rate_unit,
@@ -76,7 +102,20 @@ def load_trajectories(args) -> list[Trajectory]:
         angles=telemetry.parse_mapping(args.angles) if args.angles else None,
         angle_unit=args.angle_unit, rate=rate, time_unit=args.time_unit,
     )
-    return [telemetry.read_csv(p, opts) for p in inputs]
+    trajectories = [telemetry.read_csv(p, opts) for p in inputs]
+    return _distinct_names(trajectories, inputs)
+
+
+def _distinct_names(trajectories: list[Trajectory], inputs) -> list[Trajectory]:
+    """Logs of the same name (``lap1/log.csv`` and ``lap2/log.csv``) renamed by their paths:
+    results are keyed by name, and one log's figures replaced the other's silently."""
+    import dataclasses
+
+    from washout._validate import printable
+
+    names = [tr.name for tr in trajectories]
+    return [dataclasses.replace(tr, name=printable(str(p), 100)) if names.count(tr.name) > 1
+            else tr for tr, p in zip(trajectories, inputs, strict=True)]
 
 
 def add_params_options(parser: argparse.ArgumentParser, default: str = "utias") -> None:

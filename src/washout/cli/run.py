@@ -115,9 +115,7 @@ def tune(args) -> None:
 
 
 def check_rate(args) -> None:
-    if not (0 < args.rate <= _common.MAX_RATE):
-        raise UsageError(f"--rate: expected a rate in (0, {_common.MAX_RATE:g}] Hz, "
-                         f"got {args.rate}")
+    _common.check_loop_rate(args.rate)
 
 
 def make_format(args):
@@ -161,6 +159,8 @@ def run(args) -> int:
         v = getattr(args, name)
         if not (v >= 0):
             raise UsageError(f"--{name}: expected a time >= 0 s, got {v}")
+    if not (0 < args.gentle <= 1):
+        raise UsageError(f"--gentle: expected a fraction in (0, 1], got {args.gentle}")
     if args.seconds is not None and not (args.seconds > 0):
         raise UsageError(f"--seconds: expected a time > 0 s, got {args.seconds}")
     platform = need_platform(args)
@@ -205,6 +205,14 @@ def run(args) -> int:
         sink.close()
     if args.stats:
         sys.stderr.write(json.dumps(stats.to_dict()) + "\n")
+    if stats.invalid:
+        import warnings
+
+        n = sum(stats.invalid.values())
+        why = ", ".join(f"{k} {v}" for k, v in sorted(stats.invalid.items()))
+        warnings.warn(f"{n} of {stats.packets} packets were dropped ({why})"
+                      + ("; check --format and --fields" if 2 * n > stats.packets else ""),
+                      stacklevel=1)
     return 0
 
 
@@ -214,9 +222,23 @@ class _FormatHolder:
     def __init__(self, fmt):
         self.fmt = fmt
         self.name = fmt.name
+        self.warned = False
 
     def parse(self, data):
-        return self.fmt.parse(data)
+        try:
+            return self.fmt.parse(data)
+        except ValueError as exc:
+            if not self.warned:  # once: a wrong --format or --fields drops every packet
+                self.warned = True
+                import warnings
+
+                from washout._validate import printable
+
+                warnings.warn(f"a packet could not be read as {self.fmt.name} "
+                              f"({printable(exc, 160)}); such packets are dropped (the pose "
+                              "holds, then returns to neutral) and counted: --stats",
+                              stacklevel=2)
+            raise
 
     def header(self, payload) -> bool:
         """True (and the columns set) when ``payload`` is a header line, not data."""

@@ -30,10 +30,17 @@ import os
 import sys
 
 from washout.cli import UsageError, _common
-from washout.conventions import POSE_NAMES
+from washout.conventions import DOF_NAMES, POSE_NAMES
 
 #: Bytes read at a time (whatever has arrived, up to this).
 BLOCK = 1 << 16
+#: Longest line kept (bytes): a telemetry line is about a hundred. A longer one (``/dev/zero``,
+#: a binary stream) is one bad line, its bytes dropped as they arrive until its newline, so
+#: memory stays bounded and the work per byte constant.
+MAX_LINE = 1 << 16
+#: What an over-long line is handed on as: a line no reader accepts (a bad sample; as the
+#: header, refused by name).
+_TOO_LONG = "\0line longer than 64 kB"
 #: Blocks of at least this many lines are parsed in bulk (numpy).
 BATCH = 8
 _NAN6 = (math.nan,) * 6
@@ -65,9 +72,7 @@ def run(args) -> int:
 
     from washout.realtime import MotionPipeline
 
-    if not (0 < args.rate <= _common.MAX_RATE):
-        raise UsageError(f"--rate: expected a rate in (0, {_common.MAX_RATE:g}] Hz, "
-                         f"got {args.rate}")
+    _common.check_loop_rate(args.rate)
     if not (args.hold >= 0):
         raise UsageError(f"--hold: expected a time >= 0 s (inf: hold forever), got {args.hold}")
     platform = _common.platform_from_args(args)
@@ -79,7 +84,13 @@ def run(args) -> int:
         fd, close = None, False
         read = _reader(sys.stdin)
     else:
-        fd, close = os.open(args.input, os.O_RDONLY), True
+        try:
+            fd, close = os.open(args.input, os.O_RDONLY), True
+            if os.path.isdir(args.input):
+                os.close(fd)
+                raise IsADirectoryError(21, "Is a directory")
+        except OSError as exc:
+            raise UsageError(f"--input {args.input}: cannot read ({exc.strerror})") from None
         read = _reader(fd)
     out = sys.stdout
     try:
@@ -90,6 +101,7 @@ def run(args) -> int:
         out.flush()
         row = ",".join(["%.9g"] * 6) + ",%d,%d\n"
         legs = args.output == "legs"
+        n_lines = n_bad = 0
         for block in itertools.chain([first], lines):
             if len(block) < BATCH:  # a line that arrives alone is answered at once, as is
                 X = [_parse(line, delim, idx) for line in block]
@@ -99,6 +111,13 @@ def run(args) -> int:
             V = np.column_stack([L if legs else pose, lim, ok])
             out.write((row * len(V)) % tuple(V.ravel().tolist()))  # one string, one write
             out.flush()
+            if not n_bad and not np.all(ok):  # once: a wrong delimiter makes every line bad
+                k = int(np.argmin(ok))
+                _warn(f"sample {n_lines + k + 1} ({_shown(block[k])}) could not be used (not "
+                      f"{len(DOF_NAMES)} numbers, NaN, or beyond the limits): held, then rest; "
+                      "later ones are flagged input_ok = 0")
+            n_lines += len(block)
+            n_bad += len(block) - int(np.count_nonzero(ok))
     except BrokenPipeError:  # the reader went away: stop quietly
         with contextlib.suppress(OSError):
             sys.stdout = open(os.devnull, "w")  # noqa: SIM115
@@ -106,7 +125,21 @@ def run(args) -> int:
     finally:
         if close:
             os.close(fd)
+    if n_bad:
+        _warn(f"{n_bad} of {n_lines} samples could not be used (input_ok = 0)")
     return 0
+
+
+def _warn(text: str) -> None:
+    import warnings
+
+    warnings.warn(text, stacklevel=3)
+
+
+def _shown(line: str) -> str:
+    from washout._validate import printable
+
+    return repr(printable(line, 40))
 
 
 def _parse(line: str, delim: str, idx) -> tuple:
@@ -155,21 +188,28 @@ def _reader(src):
 
 def _lines(read):
     """Blocks of complete, non-blank, non-comment lines (str) as they arrive from ``read``; a
-    bad byte is a bad line, not the end. Yields non-empty lists."""
+    bad byte is a bad line, not the end, and a line longer than :data:`MAX_LINE` is one bad
+    line (:data:`_TOO_LONG`). Yields non-empty lists."""
     rest = b""
+    skipping = False  # inside an over-long line: drop bytes up to its newline
     while True:
         data = read(BLOCK)
         if not data:
             if rest.strip():
                 yield _keep(rest)
             return
+        if skipping:
+            cut = data.find(b"\n")
+            if cut < 0:
+                continue
+            data, skipping = data[cut + 1:], False
         data = rest + data
         cut = data.rfind(b"\n")
-        if cut < 0:
-            rest = data
-            continue
+        block = _keep(data[:cut]) if cut >= 0 else []
         rest = data[cut + 1:]
-        block = _keep(data[:cut])
+        if len(rest) > MAX_LINE:
+            rest, skipping = b"", True
+            block.append(_TOO_LONG)
         if block:
             yield block
 
@@ -182,11 +222,13 @@ def _keep(raw: bytes) -> list[str]:
 
 def _header(lines) -> tuple[list[int], str, list[str]]:
     """The DOF columns and delimiter named by the first line, and the lines after it."""
-    from washout.conventions import DOF_NAMES
     from washout.packets import PacketError
     from washout.packets.csvline import read_header
 
     for block in lines:
+        if block[0] == _TOO_LONG:
+            raise UsageError(f"stream: the first line is longer than {MAX_LINE // 1024} kB: not "
+                             "a header (expected fx,fy,fz,wx,wy,wz)")
         try:
             delim, cols = read_header(block[0])
         except PacketError as exc:
