@@ -139,8 +139,8 @@ def test_run_says_when_packets_are_dropped(tmp_path, capsysbinary):
 # ------------------------------------------------------------------ scenarios and --seed
 
 @pytest.mark.parametrize("argv, needle", [
-    (["scenarios", "paper", "--duration", "1e9"], "1e+11 samples, more than 2,000,000"),
-    (["simulate", "--scenario", "paper", "--duration", "1e9"], "more than 2,000,000"),
+    (["scenarios", "paper", "--duration", "1e9"], "1e+11 samples, more than 4,000,000"),
+    (["simulate", "--scenario", "paper", "--duration", "1e9"], "more than 4,000,000"),
     (["scenarios", "white-noise", "--seed", "-1"], "seed: expected an integer >= 0, got -1"),
 ])
 def test_scenario_size_and_seed_are_checked(capsys, argv, needle):

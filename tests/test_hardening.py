@@ -105,8 +105,8 @@ def test_500_rows_ending_at_1e6(tmp_path, capsys):
 
 
 def test_too_many_resampled_samples(tmp_path, capsys):
-    # a jittery 100 Hz log of 210 s resampled at 10 kHz would make 2.1e6 samples
-    t = np.arange(0.0, 210.0, 0.01)
+    # a jittery 100 Hz log of 410 s resampled at 10 kHz would make 4.1e6 samples
+    t = np.arange(0.0, 410.0, 0.01)
     t[1:] += np.random.default_rng(1).uniform(0, 0.004, t.size - 1)
     path = csv_file(tmp_path, [rest(v) for v in t])
     one_error(capsys, "simulate", "--input", path, "--rate", "10000",

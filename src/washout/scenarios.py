@@ -51,8 +51,8 @@ TAPER = 2.0
 WHITE_NOISE_RMS = (1.0, 1.0, 0.5, 0.05, 0.05, 0.05)
 #: Cut-off of the 2nd-order Butterworth low-pass that shapes ``white-noise``, Hz.
 WHITE_NOISE_CUTOFF = 1.0
-#: Most samples a scenario may have: as many as resampling a log may make (2e6: 5.5 h at
-#: 100 Hz); a duration of 1e9 s asked for 745 GiB.
+#: Most samples a scenario may have: as many as resampling a log may make (4e6: 1.1 h at
+#: 1 kHz); a duration of 1e9 s asked for 745 GiB.
 MAX_SAMPLES = MAX_RESAMPLED
 
 

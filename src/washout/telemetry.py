@@ -68,9 +68,10 @@ MAX_PLAUSIBLE_RATE = 20.0  # rad/s
 #: default washout pole (omega_b = 0.5 rad/s, 2 s), after which the cueing has washed out to rest
 #: anyway; a longer pause (a loading screen, a paused logger) is two recordings.
 MAX_GAP = 10.0
-#: Most samples resampling may create: 2e6 is 5.5 h at 100 Hz or 33 min at 1 kHz, and the
-#: simulation's ~40 columns of them take ~0.6 GB.
-MAX_RESAMPLED = 2_000_000
+#: Most samples resampling (or a scenario) may create: 4e6 is 11 h at 100 Hz or 1.1 h at 1 kHz;
+#: ``simulate`` runs in chunks, and of 1 h at 1 kHz (3.6e6) it peaks at 0.58 GB of memory
+#: (``benchmarks/bench_pipeline.py``, issue 8's bound of 1 GB).
+MAX_RESAMPLED = 4_000_000
 #: Largest log read, bytes: ~7 million rows of seven channels, three times what resampling may
 #: make (MAX_RESAMPLED); more is not one recording (or not a file: ``/dev/zero``).
 MAX_CSV_BYTES = 500_000_000
