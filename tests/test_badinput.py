@@ -463,3 +463,19 @@ def test_adaptive_scales_are_bounded(tmp_path, capsys, key, value):
     path.write_text(tomli_w.dumps(data))
     one_error(capsys, "simulate", "--scenario", "braking", "--params", path,
               needles=(f"adaptive.{key}: expected",))
+
+
+@pytest.mark.parametrize("family", ["optimal", "nonlinear", "mpc"])
+@pytest.mark.parametrize("flag", [["--fuzzy"], ["--translational-order", "3"],
+                                  ["--rotational-order", "2"]])
+def test_classical_flags_on_other_families_are_refused(capsys, family, flag):
+    """``--params optimal --fuzzy`` (or a filter order) changed nothing, silently: the LQ and
+    MPC families do not use the classical channels."""
+    one_error(capsys, "check", "--params", family, *flag,
+              needles=(f"the {family} family does not use the classical channels",))
+
+
+def test_classical_flags_still_act_on_the_adaptive_family(capsys):
+    code, out, err = run(capsys, "check", "--params", "adaptive", "--rotational-order", "2",
+                         "--json")
+    assert code == 0, err

@@ -133,6 +133,12 @@ def add_params_options(parser: argparse.ArgumentParser, default: str = "utias") 
 
 def params_from_args(args) -> WashoutParams:
     p = load_params(args.params)
+    given = [o for o, v in (("--fuzzy/--no-fuzzy", args.fuzzy),
+                            ("--translational-order", args.translational_order),
+                            ("--rotational-order", args.rotational_order)) if v is not None]
+    if given and p.family is not None and not p.family.uses_classical:  # (they did nothing)
+        raise UsageError(f"{given[0]}: the {p.family.section} family does not use the classical "
+                         "channels this option changes; drop it, or use a classical set")
     if args.fuzzy is not None:
         p = p.with_fuzzy(args.fuzzy)
     return p.with_orders(args.translational_order, args.rotational_order)
