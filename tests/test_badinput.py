@@ -479,3 +479,22 @@ def test_classical_flags_still_act_on_the_adaptive_family(capsys):
     code, out, err = run(capsys, "check", "--params", "adaptive", "--rotational-order", "2",
                          "--json")
     assert code == 0, err
+
+
+def test_replay_default_datagrams_are_what_run_reads_by_default():
+    # replay's csv datagrams used to carry t,seq first while run reads fx..wz by default, so
+    # the two with their defaults dropped every packet (or read t as fx)
+    import socket
+
+    from washout.packets import get_format
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        s.settimeout(5.0)
+        port = s.getsockname()[1]
+        code = main(["replay", "--scenario", "step", "--rate", "20", "--speed", "100",
+                     "--to", f"udp://127.0.0.1:{port}"])
+        assert code == 0
+        datagram = s.recv(65535)
+    sample = get_format("csv").parse(datagram)
+    assert len(sample.f) == 3 and abs(sample.f[2] + 9.80665) < 0.5  # fz at rest, not a time

@@ -93,6 +93,8 @@ def _run_format(name, tmp_path, results):
         time.sleep(0.01)
     replay = ["replay", str(log), "--to", f"udp://127.0.0.1:{port}", "--format", name,
               "--rate", str(PACKETS), "--stall", "0.5:0.25", "--garbage", "0.05"]
+    if name == "csv":
+        replay += ["--fields", "t,seq,fx,fy,fz,wx,wy,wz"]
     sender = threading.Thread(target=lambda: code.setdefault("replay", main(replay)))
     sender.start()
     time.sleep(0.4)

@@ -38,7 +38,9 @@ def register(sub) -> None:
     p.add_argument("--format", default="csv", metavar="NAME",
                    help="csv, flightgear, xplane, outsim, f1, forza (default csv)")
     p.add_argument("--fields", default=None, metavar="LIST",
-                   help="csv: fields per datagram (default t,seq,fx,fy,fz,wx,wy,wz)")
+                   help="csv: fields per datagram (default fx,fy,fz,wx,wy,wz, as run reads "
+                        "them; t,seq,fx,fy,fz,wx,wy,wz on both sides lets run check order "
+                        "and time)")
     p.add_argument("--speed", type=float, default=1.0, help="time scale (default 1: real time)")
     p.add_argument("--stall", action="append", default=[], metavar="AT:SECONDS",
                    help="stop sending at log time AT for SECONDS (repeatable)")
@@ -65,6 +67,7 @@ def _stalls(specs) -> list[tuple[float, float]]:
 def run(args) -> int:
     from washout import links
     from washout.packets import get_format
+    from washout.packets.csvline import DEFAULT_FIELDS
 
     if args.log is not None:
         if args.input or args.scenario:
@@ -80,7 +83,7 @@ def run(args) -> int:
     host, port = links.parse_udp(args.to)
     opts = {}
     if args.format == "csv":
-        opts["fields"] = args.fields or "t,seq,fx,fy,fz,wx,wy,wz"
+        opts["fields"] = args.fields or ",".join(DEFAULT_FIELDS)  # run's default too
     elif args.fields is not None:
         raise UsageError("--fields applies to --format csv only")
     fmt = get_format(args.format, **opts)
