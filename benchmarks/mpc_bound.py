@@ -29,9 +29,9 @@ their impulse response), which holds whatever the solver's accuracy; the primal 
 printed beside it (their gap is the solver's).
 
 Run: ``python benchmarks/mpc_bound.py [--scenarios paper,braking,white-noise,race]
-[--channels surge,sway] [--envelopes box,legs] [--no-mpc]`` (prints a markdown table; with the
-MPC runs, also their error in this model, their simulate metric and their worst violation of
-the bound's constraints).
+[--channels surge,sway] [--envelopes box,legs] [--perception mpc|metric] [--no-mpc]`` (prints
+a markdown table; with the MPC runs, also their error in this model, their simulate metric and
+their worst violation of the bound's constraints).
 """
 
 from __future__ import annotations
@@ -80,6 +80,7 @@ class Problem:
     sens: tuple            # reference columns of Ed / Fy
     weights: np.ndarray    # cost weight per error row
     x0: np.ndarray
+    x0_u: np.ndarray       # x_0 = x0 + x0_u a_0 (the metric's filters start at the first felt)
     r: np.ndarray          # (T, ns) reference per step
     pos: np.ndarray        # state index of p per augmented DOF
     vel: np.ndarray
@@ -94,21 +95,70 @@ class Problem:
     leg_hi: np.ndarray | None
 
 
+def _metric_channel(p: M.MPCParams, spec) -> M._Channel:
+    """The channel as ``simulate``'s metric sees it, linearised: the felt force sampled at the
+    log's samples (``a_k + G theta_k``) through the otolith discretised by the bilinear transform
+    (:meth:`washout.filters.DiscreteFilter.from_zpk`, as :class:`~washout.perception.
+    VestibularModel`), instead of the MPC's exact ZOH of the continuous model."""
+    from scipy import signal
+
+    from washout.filters import DiscreteFilter
+    from washout.perception import OtolithParams, otolith_zpk
+
+    name, dofs, sensors, group = spec
+    h = p.step
+    nd = len(dofs)
+    sos = DiscreteFilter.from_zpk(otolith_zpk(OtolithParams()), h).sos
+    As, Bs, Cs, Ds = signal.tf2ss(*signal.sos2tf(sos))
+    m = As.shape[0]
+    nx = 2 * nd + m
+    sl = slice(2 * nd, nx)
+    Ad = np.zeros((nx, nx))
+    Bd = np.zeros((nx, nd))
+    for i in range(nd):
+        Ad[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[1.0, h], [0.0, 1.0]]
+        Bd[2 * i:2 * i + 2, i] = [0.5 * h * h, h]
+    sig_x, sig_u = np.zeros(nx), np.zeros(nd)
+    for (kind, dof), c in sensors[0][3].items():
+        i = dofs.index(dof)
+        if kind == "a":
+            sig_u[i] += c
+        else:
+            sig_x[2 * i + (kind == "v")] += c
+    b = Bs[:, 0]
+    Ad[sl, sl] = As
+    Ad[sl] += np.outer(b, sig_x)
+    Bd[sl] += np.outer(b, sig_u)
+    Ed = np.zeros((nx, 1))
+    Ed[sl, 0] = -b
+    Cy = np.zeros((1, nx))
+    Cy[0, sl] = Cs[0]
+    Cy[0] += Ds[0, 0] * sig_x
+    return M._Channel(name, group, dofs, (sensors[0][0],), Ad, Bd, Ed, Cy,
+                      Ds[0, 0] * sig_u[None, :], -Ds[:1, :1], [(sl, As, b)])
+
+
 def problem(p: M.MPCParams, ref: np.ndarray, channel: str = "surge", *, tilt_rate: bool = True,
-            rate_weight: float = 0.0, tail: int | None = None) -> Problem:
+            rate_weight: float = 0.0, tail: int | None = None,
+            perception: str = "mpc") -> Problem:
     """The offline QP's data for ``channel`` on the reference ``ref`` (n, 6) at the control step.
 
     ``tilt_rate=False`` drops the tilt-rate bound (the rate box stays); ``tail`` (steps, default
-    one MPC horizon) is the stopping tail after the log.
+    one MPC horizon) is the stopping tail after the log; ``perception``: ``"mpc"`` (the family's
+    prediction model, exact ZOH) or ``"metric"`` (:func:`_metric_channel`).
     """
+    if perception not in ("mpc", "metric"):
+        raise ParameterError(f"perception: expected 'mpc' or 'metric', got {perception!r}")
+    if perception == "metric" and rate_weight > 0:
+        raise ParameterError("rate_weight: the 'metric' perception has the force term only")
     if channel not in CHANNELS:
         raise ParameterError(f"channel: expected one of {', '.join(CHANNELS)}, got {channel!r}")
     ref = np.asarray(ref, float)
     if ref.ndim != 2 or ref.shape[1] != 6 or ref.shape[0] < 2:
         raise ParameterError(f"ref: expected shape (n >= 2, 6), got {ref.shape}")
     spec = next(s for s in M._CHANNELS if s[0] == channel)
-    ch = M._build_channel(p, spec)
-    if rate_weight <= 0:  # the canal states feed nothing else: drop them
+    ch = _metric_channel(p, spec) if perception == "metric" else M._build_channel(p, spec)
+    if rate_weight <= 0 and len(ch.sensor_ss) > 1:  # the canal states feed nothing else: drop them
         sl = ch.sensor_ss[1][0]
         kx = np.r_[0:sl.start, sl.stop:ch.Ad.shape[0]]
         ch = dataclasses.replace(ch, Ad=ch.Ad[np.ix_(kx, kx)], Bd=ch.Bd[kx], Ed=ch.Ed[kx],
@@ -137,7 +187,8 @@ def problem(p: M.MPCParams, ref: np.ndarray, channel: str = "surge", *, tilt_rat
     thr = np.array([M.THRESHOLDS[M._SENSORS[s]] for s in ch.sensors])
     wf = np.array(p.weight_force + p.weight_rate)[list(ch.sensors)]
     rows = [0] + ([1] if rate_weight > 0 else [])
-    weights = np.array([1.0, rate_weight * (wf[1] / thr[1] ** 2) / (wf[0] / thr[0] ** 2)])[rows]
+    weights = np.array([1.0] + ([rate_weight * (wf[1] / thr[1] ** 2) / (wf[0] / thr[0] ** 2)]
+                                if rate_weight > 0 else []))
     Cy = np.zeros((len(rows), nx))
     Cy[:, :nxc] = ch.Cy[rows]
     Dy = np.zeros((len(rows), nd))
@@ -145,8 +196,12 @@ def problem(p: M.MPCParams, ref: np.ndarray, channel: str = "surge", *, tilt_rat
     Fy = ch.Fy[rows]
     r = ref[np.minimum(np.arange(T), n - 1)][:, list(ch.sensors)]
     x0 = np.zeros(nx)
-    for j, (sl, A, b) in enumerate(ch.sensor_ss):
-        x0[sl] = -np.linalg.solve(A, b) * (-r[0, j])  # as mpc._Controller.start
+    for sl, _, _ in ch.sensor_ss:  # the steady state of the initial error, platform at rest
+        x0[sl] = np.linalg.solve(np.eye(sl.stop - sl.start) - Ad[sl, sl], Ed[sl] @ r[0])
+    x0_u = np.zeros((nx, nd))
+    if perception == "metric":  # VestibularModel starts every filter at its first sample's
+        sl = ch.sensor_ss[0][0]  # steady state, the simulator's at the first felt a_0
+        x0_u[sl] = np.linalg.solve(np.eye(sl.stop - sl.start) - Ad[sl, sl], Bd[sl])
     Pb, Vb, Ab = (np.where(np.isfinite(x[list(dofs)]), x[list(dofs)] * keep, 1e9)
                   for x in (Plim, Vlim, Alim))
     v_lo = np.tile(-Vb, (T + 1, 1))
@@ -165,7 +220,8 @@ def problem(p: M.MPCParams, ref: np.ndarray, channel: str = "surge", *, tilt_rat
         lo = np.array(p.leg_range[:6]) * keep
         hi = np.array(p.leg_range[6:]) * keep
     return Problem(p, channel, n, T, dofs, Ad, Bd, Ed, Cy, Dy, Fy, tuple(ch.sensors), weights,
-                   x0, r, pos, vel, np.arange(2 * ndc, nxc), Pb, Vb, Ab, v_lo, v_hi, J, lo, hi)
+                   x0, x0_u, r, pos, vel, np.arange(2 * ndc, nxc), Pb, Vb, Ab, v_lo, v_hi,
+                   J, lo, hi)
 
 
 def _qp(pr: Problem):
@@ -181,7 +237,8 @@ def _qp(pr: Problem):
     dyn = sp.hstack([sp.kron(shift, sp.eye(nx)) - sp.kron(first, sp.csr_matrix(pr.Ad)),
                      -sp.kron(I_T, sp.csr_matrix(pr.Bd)), sp.csr_matrix((T * nx, NE))])
     b_dyn = (pr.r @ pr.Ed.T).ravel()
-    init = sp.hstack([sp.eye(nx), sp.csr_matrix((nx, nz - nx))])
+    init = sp.hstack([sp.eye(nx), sp.csr_matrix((nx, NX - nx)), -sp.csr_matrix(pr.x0_u),
+                      sp.csr_matrix((nx, nz - NX - nd))])
     # errors e_k - Cy x_k - Dy u_k = Fy r_k, k < n
     sel_x = sp.eye(n, T + 1, format="csr")
     sel_u = sp.eye(n, T, format="csr")
@@ -230,10 +287,13 @@ def _sensor_box(pr: Problem) -> tuple[np.ndarray, np.ndarray]:
     As = pr.Ad[np.ix_(s, s)]
     rad = np.zeros((T + 1, len(s)))
     G = drive.copy()
+    G0 = pr.x0_u[s]  # the initial state's share of the first acceleration
     acc = np.zeros(len(s))
-    for k in range(1, T + 1):  # sum_{j<k} |As^j drive| @ bound_in
+    rad[0] = np.abs(G0) @ pr.A
+    for k in range(1, T + 1):  # sum_{j<k} |As^j drive| @ bound_in + |As^k x0_u| @ A
         acc = acc + np.abs(G) @ bound_in
-        rad[k] = acc
+        G0 = As @ G0
+        rad[k] = acc + np.abs(G0) @ pr.A
         G = As @ G
     lo = np.empty((T + 1, nx))
     hi = np.empty((T + 1, nx))
@@ -242,7 +302,7 @@ def _sensor_box(pr: Problem) -> tuple[np.ndarray, np.ndarray]:
     lo[1:, pr.vel], hi[1:, pr.vel] = pr.v_lo[1:], pr.v_hi[1:]
     lo[0], hi[0] = pr.x0, pr.x0
     lo[:, s], hi[:, s] = known[:, s] - rad, known[:, s] + rad
-    lo[0, s], hi[0, s] = pr.x0[s], pr.x0[s]
+    lo[0, s], hi[0, s] = pr.x0[s] - rad[0], pr.x0[s] + rad[0]
     return lo, hi
 
 
@@ -273,7 +333,7 @@ def simulate_channel(pr: Problem, a: np.ndarray):
     ``a`` (T', nd) from the problem's initial state (n' = min(n, T'))."""
     a = np.asarray(a, float)
     x = np.empty((a.shape[0] + 1, pr.Ad.shape[0]))
-    x[0] = pr.x0
+    x[0] = pr.x0 + pr.x0_u @ a[0]
     for k in range(a.shape[0]):
         x[k + 1] = pr.Ad @ x[k] + pr.Bd @ a[k] + pr.Ed @ pr.r[k]
     m = min(pr.n, a.shape[0])
@@ -392,6 +452,8 @@ def main():
     ap.add_argument("--scenarios", default="paper,braking,white-noise,race")
     ap.add_argument("--channels", default="surge,sway")
     ap.add_argument("--no-mpc", action="store_true", help="the bounds only")
+    ap.add_argument("--perception", default="mpc", help="mpc (the family's model, exact ZOH) "
+                    "or metric (simulate's filters on the sampled linear felt force)")
     ap.add_argument("--envelopes", default="box,legs", help="box (the mpc preset's), legs "
                     "(mpc-preview's polytope)")
     args = ap.parse_args()
@@ -399,6 +461,7 @@ def main():
     box = M.MPCParams.for_platform(plat)  # = preset("mpc")
     legs = preset("mpc-preview").family   # legs=True, share 1
     variants = [(v, {"box": box, "legs": legs}[v]) for v in args.envelopes.split(",")]
+    print(f"perception model: {args.perception}\n")
     print("| scenario | axis | envelope | bound (certified) | primal | target 0.8 x classical "
           "| preview: model / simulate | causal: model / simulate | QP s |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -417,7 +480,7 @@ def main():
             for chan in args.channels.split(","):
                 if name == "braking" and chan == "sway":
                     continue
-                pr = problem(fam, ref, chan)
+                pr = problem(fam, ref, chan, perception=args.perception)
                 b = solve(pr)
                 target = 0.8 * CLASSICAL[name][CHANNELS[chan]]
                 cells = []

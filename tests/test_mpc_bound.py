@@ -45,13 +45,14 @@ def _zero_motion_error(pr):
     return np.sqrt(np.mean(e**2))
 
 
-@pytest.mark.parametrize("fam, channel, col", [(BOX, "surge", 0), (BOX, "sway", 1),
-                                              (LEGS, "surge", 0)])
-def test_bound_is_below_the_mpc_in_both_modes(fam, channel, col):
+@pytest.mark.parametrize("fam, channel, col, perception", [
+    (BOX, "surge", 0, "mpc"), (BOX, "sway", 1, "mpc"), (LEGS, "surge", 0, "mpc"),
+    (BOX, "sway", 1, "metric")])
+def test_bound_is_below_the_mpc_in_both_modes(fam, channel, col, perception):
     """(a) Each mode's motion is a feasible point of the QP: its error in the same model is at
     least the bound (and the bound is below doing nothing, also feasible)."""
     ref, _ = _ref(col=col, amp=3.0)
-    pr = B.problem(fam, ref, channel)
+    pr = B.problem(fam, ref, channel, perception=perception)
     b = B.solve(pr)
     assert b.rms > 0
     for mode in ("preview", "causal"):
@@ -136,10 +137,36 @@ def test_certificate_matches_an_independent_least_squares_and_holds_unconverged(
     assert rough.rms <= exact * (1 + 1e-9)
 
 
+@pytest.mark.parametrize("channel, col", [("surge", 0), ("sway", 1)])
+def test_metric_model_is_the_perception_pipeline_on_the_linear_felt_force(channel, col):
+    """The 'metric' model's error of any motion equals VestibularModel.perceive of the sampled
+    linear felt force (a + G theta, a - G phi) minus the vehicle's, filters started as the
+    pipeline starts them (each at its first sample's steady state)."""
+    from washout.conventions import F_REST, G
+    from washout.perception import VestibularModel
+
+    ref, _ = _ref(n=400, col=col, amp=3.0)
+    pr = B.problem(BOX, ref, channel, perception="metric")
+    rng = np.random.default_rng(0)
+    a = rng.normal(0.0, 0.5, (pr.T, 2)) * [1.0, 0.1]
+    x, e = B.simulate_channel(pr, a)
+    felt = np.zeros((pr.n, 3)) + F_REST
+    felt[:, col] += a[:pr.n, 0] + (G if col == 0 else -G) * x[:pr.n, 2]
+    vm = VestibularModel(0.01)
+    pv = vm.perceive(ref[:, :3] + F_REST, ref[:, 3:]).as_array()[:, col]
+    ps = vm.perceive(felt, np.zeros((pr.n, 3))).as_array()[:, col]
+    assert np.allclose(e, ps - pv, atol=1e-9)
+    # the MPC's own model (exact ZOH of the continuous otolith) differs, but little
+    _, e_zoh = B.simulate_channel(B.problem(BOX, ref, channel), a)
+    assert 0 < np.abs(e_zoh - e).max() < 0.1 * np.abs(e).max()
+
+
 def test_bad_input_is_refused():
     with pytest.raises(ParameterError, match="channel"):
         B.problem(BOX, np.zeros((10, 6)), "heave")
     with pytest.raises(ParameterError, match="shape"):
         B.problem(BOX, np.zeros((10, 5)))
+    with pytest.raises(ParameterError, match="perception"):
+        B.problem(BOX, np.zeros((10, 6)), perception="tustin")
     with pytest.raises(ParameterError, match="control step"):
         B.mpc_motion(BOX, np.zeros((10, 6)), 0.02)
