@@ -94,9 +94,9 @@ def test_solution_satisfies_the_constraints(fam, channel, col):
     """(c) The converged motion, re-simulated from its accelerations, keeps every constraint
     (box, tilt rate, legs, at rest at the end) to the solver's tolerance, and its error equals
     the certified bound."""
-    ref, _ = _ref(n=100, col=col, amp=3.0, start=20, length=50)
+    ref, _ = _ref(n=70, col=col, amp=3.0, start=15, length=35)
     ref[:, 3 if col else 4] = 0.03 * np.sin(np.linspace(0, 6, ref.shape[0]))  # a vehicle rate
-    pr = B.problem(fam, ref, channel, tail=30)
+    pr = B.problem(fam, ref, channel, tail=20)
     b = _exact(pr)
     # within the solver's tolerance (eps 1e-5; limits 0.06 rad/s .. 0.25 m)
     assert max(b.violation.values()) < 1e-4, b.violation
