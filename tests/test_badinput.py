@@ -498,3 +498,19 @@ def test_replay_default_datagrams_are_what_run_reads_by_default():
         datagram = s.recv(65535)
     sample = get_format("csv").parse(datagram)
     assert len(sample.f) == 3 and abs(sample.f[2] + 9.80665) < 0.5  # fz at rest, not a time
+
+
+@pytest.mark.parametrize("entry, needle", [
+    ("step = 1e-300", "mpc.step"), ("horizon = 1e8", "mpc.horizon"),
+    ("position_limit = [1e-300, 1, 1]", "mpc.position_limit"),
+    ("tilt_rate_limit = [1e-300, 0.1]", "mpc.tilt_rate_limit"),
+    ("blocks = 100000", "mpc.blocks"), ("penalty_position = [1e300, 1, 1]", "mpc.penalty"),
+    ("tolerance = 1e-300", "mpc.tolerance")])
+def test_mpc_section_out_of_range_is_one_line(tmp_path, capsys, entry, needle):
+    # each of these overflowed, asked for tens of GiB or made OSQP's KKT matrix singular
+    path = tmp_path / "m.toml"
+    path.write_text(f"[mpc]\n{entry}\n")
+    code = main(["simulate", "--scenario", "step", "--params", str(path), "--json"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert needle in err and "Traceback" not in err

@@ -104,6 +104,17 @@ def _three(v, name, **kw):
     return numbers(v, name, n=3, **kw)
 
 
+#: Bounds of an ``[mpc]`` section, beyond which the QP is not a motion-cueing problem any
+#: more and its arithmetic breaks (a step of 1e-300 s overflowed, a horizon of 1e8 s asked
+#: for 75 GiB, limits of 1e-300 made the KKT matrix singular): horizon steps, move blocks,
+#: weights and penalties (dimensionless), limits (m, m/s, m/s^2, rad, rad/s, rad/s^2; 1e6
+#: is "no limit" in effect).
+MAX_STEPS = 6000
+MAX_BLOCKS = 200
+MAX_WEIGHT = 1e6
+MIN_LIMIT, MAX_LIMIT = 1e-6, 1e6
+
+
 @dataclass(frozen=True)
 class MPCParams(CueingFamily):
     """The ``[mpc]`` section: horizon, weights, envelope and solver settings.
@@ -188,8 +199,15 @@ class MPCParams(CueingFamily):
             self.reference_tau, f"{s}.reference_tau", positive=True, allow_inf=True))
         object.__setattr__(self, "reference_hold", number(
             self.reference_hold, f"{s}.reference_hold", nonneg=True))
-        step = number(self.step, f"{s}.step", positive=True)
-        hor = number(self.horizon, f"{s}.horizon", positive=True)
+        step = number(self.step, f"{s}.step", positive=True, maximum=1.0,
+                      why=" s (a control step beyond 1 s cannot render a cue)")
+        if step < 1e-4:
+            raise ParameterError(f"{s}.step: expected at least 1e-4 s (10 kHz), got {step!r}")
+        hor = number(self.horizon, f"{s}.horizon", positive=True, maximum=60.0,
+                     why=" s (the QP's matrices grow with the horizon's steps)")
+        if hor / step > MAX_STEPS:
+            raise ParameterError(f"{s}.horizon: expected at most {MAX_STEPS} steps of "
+                                 f"{step:g} s, got {hor:g} s ({hor / step:.3g} steps)")
         object.__setattr__(self, "step", step)
         object.__setattr__(self, "horizon", hor)
         for key in ("blocks", "max_iter"):
@@ -197,6 +215,9 @@ class MPCParams(CueingFamily):
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
                 raise ParameterError(f"{s}.{key}: expected an integer >= 1, got {v!r}")
             object.__setattr__(self, key, int(v))
+        if self.blocks > MAX_BLOCKS:
+            raise ParameterError(f"{s}.blocks: expected at most {MAX_BLOCKS} (the QP has 6 "
+                                 f"variables a block), got {self.blocks}")
         n = round(hor / step)
         if n < self.blocks:
             raise ParameterError(f"{s}.horizon: expected at least blocks = {self.blocks} steps "
@@ -204,12 +225,15 @@ class MPCParams(CueingFamily):
         for f in dataclasses.fields(self):
             if f.name.startswith(("weight_", "penalty_")):
                 object.__setattr__(self, f.name, _three(getattr(self, f.name), f"{s}.{f.name}",
-                                                        nonneg=True))
-            elif f.name.endswith("_limit") and f.name != "tilt_rate_limit":
-                object.__setattr__(self, f.name, _three(getattr(self, f.name), f"{s}.{f.name}",
-                                                        positive=True))
-        object.__setattr__(self, "tilt_rate_limit", numbers(
-            self.tilt_rate_limit, f"{s}.tilt_rate_limit", n=2, positive=True))
+                                                        nonneg=True, maximum=MAX_WEIGHT))
+            elif f.name.endswith("_limit"):
+                v = numbers(getattr(self, f.name), f"{s}.{f.name}",
+                            n=2 if f.name == "tilt_rate_limit" else 3, positive=True,
+                            maximum=MAX_LIMIT)
+                if min(v) < MIN_LIMIT:
+                    raise ParameterError(f"{s}.{f.name}: expected limits of at least "
+                                         f"{MIN_LIMIT:g} (SI units), got {list(v)}")
+                object.__setattr__(self, f.name, v)
         jac = numbers(self.leg_jacobian, f"{s}.leg_jacobian")
         rng = numbers(self.leg_range, f"{s}.leg_range")
         if (len(jac), len(rng)) not in ((0, 0), (36, 12)):
@@ -227,8 +251,12 @@ class MPCParams(CueingFamily):
             raise ParameterError(f"{s}.terminal_rest: expected true or false, "
                                  f"got {self.terminal_rest!r}")
         object.__setattr__(self, "terminal_rest", bool(self.terminal_rest))
-        object.__setattr__(self, "tolerance", number(self.tolerance, f"{s}.tolerance",
-                                                     positive=True))
+        tol = number(self.tolerance, f"{s}.tolerance", positive=True, maximum=1.0)
+        if tol < 1e-10:
+            raise ParameterError(f"{s}.tolerance: expected at least 1e-10, got {tol!r}")
+        object.__setattr__(self, "tolerance", tol)
+        if self.max_iter > 1_000_000:
+            raise ParameterError(f"{s}.max_iter: expected at most 1000000, got {self.max_iter}")
         object.__setattr__(self, "deadline", number(self.deadline, f"{s}.deadline",
                                                     positive=True, allow_inf=True))
 
