@@ -190,6 +190,29 @@ def test_cmfwa_end_phase_refines_around_the_incumbent_when_a_restart_cannot_pay(
     assert all(r[2] == 0 for r in log)
 
 
+def test_cmfwa_restart_mean_incumbent_restarts_ipop_at_the_best_point_with_a_large_step():
+    from washout.optimize.guided import linquad
+
+    sphere = lambda X: ((X - 0.3) ** 2).sum(axis=1)  # noqa: E731
+    kw = dict(seed=0, budget=3000)
+    log = _restarts(FireworksOptimizer([(-5, 5)] * 2, options={"restart_mean": "incumbent",
+                                                               "restart_sigma": 0.2}, **kw),
+                    sphere)
+    ipop = [r for r in log[1:] if r[2] == 0]
+    # IPOP's doubled population, but from the incumbent (its preimage under the boundary map)
+    # with the step restart_sigma, not from a uniform random mean with sigma0
+    assert [r[3] for r in ipop] == [12, 24]
+    for r in ipop:
+        assert r[4] == 0.2 and np.allclose(linquad(r[5]), r[6], atol=1e-15)
+    # the default (IPOP as published): random means, away from the incumbent
+    ipop = [r for r in _restarts(FireworksOptimizer([(-5, 5)] * 2, **kw), sphere)[1:]
+            if r[2] == 0]
+    assert ipop and all(r[4] == 0.3 and not np.allclose(linquad(r[5]), r[6], atol=1e-3)
+                        for r in ipop)
+    with pytest.raises(ValueError, match="restart_mean"):
+        FireworksOptimizer([(-5, 5)] * 2, options={"restart_mean": "best"})
+
+
 @pytest.mark.parametrize("method", ["cmfwa", "gfwa", "lotfwa"])
 def test_new_methods_reproducible_by_seed(method):
     kw = dict(bounds=[(-5, 5)] * 5, budget=2000, vectorized=True, method=method)

@@ -141,7 +141,13 @@ _MAX_CHECKPOINT_BYTES = 100_000_000
 #: at the whole range) spends the first generations on near-random search; measured on the
 #: paper scenario at 25 Hz, 1500 evaluations, seeds 0-2: J = 14.33 / 14.00 / 14.76 capped
 #: against 14.76 / 14.08 / 14.89 uncapped and 24.3 / 18.3 / 21.0 for EFWA.
-TUNING_OPTIONS = {"dynfwa": {"core_amplitude_max": 0.2}}
+#: CM-FWA (the default) starts with the step sigma0 = 0.2 of each range instead of 0.3: tuning
+#: starts from a preset, not a random point. Measured with ``benchmarks/bench_tuning.py``
+#: (rate 25, 1500 evaluations, seeds 0-4, median score): improved-paper 11.054 against 11.216,
+#: improved-train 92.227 against 92.667, classical-train 94.307 against 94.697, classical-paper
+#: 11.071 against 11.017 (pycma's CMA-ES, sigma0 0.3: 11.154, 92.481, 94.524, 11.049); 5000 and
+#: 20000 in ``docs/benchmarks-tuning.md``.
+TUNING_OPTIONS = {"dynfwa": {"core_amplitude_max": 0.2}, "cmfwa": {"sigma0": 0.2}}
 
 
 def default_method() -> str:

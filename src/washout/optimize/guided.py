@@ -58,6 +58,11 @@ tournament. Departures from the sources, each measured in ``docs/benchmarks-fire
   best point of all runs) with the default spark count and the small step ``local_sigma``
   (0.05 of each range), so the end of the budget refines the best point rather than starting
   a run that cannot catch up. Measured in ``docs/benchmarks-tuning.md``.
+- Option ``restart_mean`` (this package's): ``"random"`` (the default, IPOP as published: a
+  uniform random mean) or ``"incumbent"``: IPOP's restarts keep the doubled spark count but
+  start at the incumbent with the step ``restart_sigma`` (default ``sigma0``), searching the
+  neighbourhood of the best point found for other basins. Measured on the tuning problem in
+  ``docs/benchmarks-tuning.md``.
 - The default is ``n_fireworks = 1`` (core only, i.e. CMA-ES with Deb's rules and IPOP
   restarts); ``n_fireworks > 1`` adds auxiliary GFWA fireworks with the loser-out tournament,
   each with as many sparks as the core. On the shifted functions at d = 10 (100 000
@@ -102,7 +107,8 @@ ENGINE_OPTIONS = {
     # CM-FWA (this package): core CMA firework + (n_fireworks - 1) GFWA fireworks with loser-out
     "cmfwa": dict(_GUIDED, n_fireworks=1, n_sparks=None, sigma0=0.3, popsize=None,
                   restarts=True, popsize_growth=2.0, tol_x=1e-12, tol_fun=1e-12, active=True,
-                  boundary="linquad", end_phase=True, local_sigma=0.05),
+                  boundary="linquad", end_phase=True, local_sigma=0.05,
+                  restart_mean="random", restart_sigma=None),
 }
 
 
@@ -137,6 +143,12 @@ def validate_options(method, opts):
             raise ValueError(f"options['sigma0']: expected > 0, got {opts['sigma0']!r}")
         if not opts["local_sigma"] > 0:
             raise ValueError(f"options['local_sigma']: expected > 0, got {opts['local_sigma']!r}")
+        if opts["restart_mean"] not in ("random", "incumbent"):
+            raise ValueError(f"options['restart_mean']: expected 'random' or 'incumbent', got "
+                             f"{opts['restart_mean']!r}")
+        if opts["restart_sigma"] is not None and not opts["restart_sigma"] > 0:
+            raise ValueError(f"options['restart_sigma']: expected None or > 0, got "
+                             f"{opts['restart_sigma']!r}")
         if not opts["popsize_growth"] >= 1.0:
             raise ValueError(f"options['popsize_growth']: expected >= 1, got "
                              f"{opts['popsize_growth']!r}")
@@ -471,7 +483,12 @@ class GuidedEngine:
                         else self.inc[0].copy())
             else:
                 lam = int(round(self.ipop_lam * growth))
-                mean, sigma = rng.random(self.d), o["sigma0"]
+                sigma = o["sigma0"] if o["restart_sigma"] is None else o["restart_sigma"]
+                if o["restart_mean"] == "incumbent" and self.inc is not None:
+                    mean = (linquad_inverse(self.inc[0]) if o["boundary"] == "linquad"
+                            else self.inc[0].copy())
+                else:
+                    mean = rng.random(self.d)
             self.cma = _CMA(self.d, lam, mean, sigma, o["active"])
             self.X[0], self.f[0], self.cv[0] = np.clip(mean, 0.0, 1.0), np.inf, np.inf
 
