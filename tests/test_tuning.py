@@ -217,3 +217,17 @@ def test_classical_equivalent_of_the_improved_preset_is_table1_with_a_slow_rotat
     assert roots[1] == pytest.approx(1.0) and roots[0] == pytest.approx(
         (12 - math.sqrt(143)) / (12 + math.sqrt(143)))
     assert p.translational.omega_n == (2.5, 4.0, 4.0) and p.tilt.omega_n == (5.0, 8.0)
+
+
+def test_tuning_starts_cmfwa_with_the_smaller_step_of_tuning_options():
+    # TUNING_OPTIONS["cmfwa"]: sigma0 0.2 (the optimizer's own default, 0.3, is for random
+    # starts); tune() without options must run exactly as with that option given
+    from washout.tuning import TUNING_OPTIONS
+
+    assert TUNING_OPTIONS["cmfwa"] == {"sigma0": 0.2}
+    kw = dict(budget=40, seed=3)
+    default = tune(_problem(), preset("improved"), **kw)
+    given = tune(_problem(), preset("improved"), options={"sigma0": 0.2}, **kw)
+    other = tune(_problem(), preset("improved"), options={"sigma0": 0.3}, **kw)
+    assert default.history == given.history
+    assert default.history != other.history
