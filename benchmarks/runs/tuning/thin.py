@@ -2,7 +2,7 @@
 evaluation counts plus 1500, 5000, 20000 and the last, so that the scores read off at those
 budgets (the best so far at the last kept count <= b) are unchanged.
 
-    python runs/thin.py IN.jsonl OUT.jsonl
+    python benchmarks/runs/tuning/thin.py IN.jsonl OUT.jsonl
 """
 import json
 import sys
