@@ -8,8 +8,10 @@ On a 60 s trajectory at 100 Hz (the ``paper`` scenario) with the ``research`` pl
   chunk: it only groups the calls);
 - and with ``workers=2`` processes through ``washout.optimize.evaluate_population``.
 
-Run: ``python benchmarks/bench_fitness.py [--population 100] [--repeat 3]``. Compare the ratios
-printed in one run: the machine's load moves absolute figures.
+Run: ``python benchmarks/bench_fitness.py [--population 100] [--repeat 3] [--rate HZ]``.
+Compare the ratios printed in one run: the machine's load moves absolute figures. To compare
+two versions, run it alternately from two work trees (``git worktree add /tmp/old REV``, then
+``PYTHONPATH=/tmp/old/src python benchmarks/bench_fitness.py`` and the same from this tree).
 """
 
 from __future__ import annotations
@@ -34,8 +36,10 @@ def main(argv=None):
     ap.add_argument("--population", type=int, default=100)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--profile", action="store_true", help="print where the time goes")
+    ap.add_argument("--rate", type=float, default=100.0, help="the scenario's sample rate, Hz "
+                    "(bench_tuning.py runs at 25)")
     args = ap.parse_args(argv)
-    tr = scenario("paper")
+    tr = scenario("paper", rate=args.rate)
     base = preset("improved")
     space = ParameterSpace.default(base)
     prob = FitnessProblem([tr], platform_preset("research"), space=space)
