@@ -6,27 +6,9 @@ import io
 
 import numpy as np
 import pytest
+from clihelp import one_error, run
 
 from washout.cli import main
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_error(capsys, *argv, needles=()):
-    """Run, expect exit 2 with exactly one line on stderr containing every needle."""
-    code, out, err = run(capsys, *argv)
-    assert code == 2, (code, err)
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("washout: error: "), err
-    assert "Traceback" not in err and "internal error" not in err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
-
 
 REST = "0,0,-9.80665,0,0,0"
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from clihelp import one_error, run
 
 from washout import _io
 from washout.cli import main
@@ -31,24 +32,6 @@ from washout.trajectory import MAX_TIME
 HEADER = "t,fx,fy,fz,wx,wy,wz"
 ROOT = Path(__file__).resolve().parents[1]
 RESEARCH = (ROOT / "src/washout/data/platforms/research.toml").read_text()
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_error(capsys, *argv, needles=()):
-    """Run, expect exit 2 with exactly one line on stderr containing every needle."""
-    code, out, err = run(capsys, *argv)
-    assert code == 2, (code, err)
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("washout: error: "), err
-    assert "Traceback" not in err and "internal error" not in err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 def csv_file(tmp_path, rows, name="log.csv", header=HEADER):
