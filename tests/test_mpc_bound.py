@@ -51,7 +51,7 @@ def _zero_motion_error(pr):
 def test_bound_is_below_the_mpc_in_both_modes(fam, channel, col, perception):
     """(a) Each mode's motion is a feasible point of the QP: its error in the same model is at
     least the bound (and the bound is below doing nothing, also feasible)."""
-    ref, _ = _ref(col=col, amp=3.0)
+    ref, _ = _ref(n=200, col=col, amp=3.0, start=30, length=100)
     pr = B.problem(fam, ref, channel, perception=perception)
     b = B.solve(pr)
     assert b.rms > 0
