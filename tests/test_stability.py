@@ -400,19 +400,29 @@ def test_cli_bad_input(tmp_path, capsys):
 
 @SETTINGS
 @given(polynomials())
-def test_small_degree_fast_path_equals_the_array_path(p):
-    # float64 arrays of degree 1-3 take the scalar path, any other input the array path; both
-    # are the same balancing and rescaling, so they agree to rounding (the roots test above
-    # checks the fast path against numpy's roots on its own)
-    fast = hurwitz_margins(np.asarray(p, dtype=np.float64))
-    slow = hurwitz_margins([float(x) for x in p])
-    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-13)
+def test_small_degree_margins_are_the_scaled_conditions_by_hand(p):
+    # degree 1-3: -[b1], -[b1, b2], -[b1, b2, b3, b1 b2 - b3] with b_k = a_k / rho^k of the
+    # monic polynomial, rho = max |a_k|^(1/k), computed here by plain division (the code uses
+    # logarithms so that no factor overflows)
+    a = np.asarray(p, dtype=float)
+    a = a[np.flatnonzero(a)[0]:] / a[np.flatnonzero(a)[0]]
+    n = a.size - 1
+    assume(1 <= n <= 3)
+    rho = max(abs(a[k]) ** (1.0 / k) for k in range(1, n + 1)) or 1.0
+    b = [a[k] / rho ** k for k in range(n + 1)]
+    want = [b[1]] if n == 1 else [b[1], b[2]] if n == 2 else [b[1], b[2], b[3],
+                                                               b[1] * b[2] - b[3]]
+    np.testing.assert_allclose(hurwitz_margins(p), -np.array(want), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(hurwitz_margins(list(p)), -np.array(want), rtol=0, atol=1e-13)
 
 
-@pytest.mark.parametrize("p", [[0.0, 1.0, 2.0], [1.0, 0.0, 1e-300], [1e-200, 1e100, 1e-100],
-                               [2.0, 1e300, 1e-300, 0.0], [-1.0, -3.0, -2.0]])
-def test_small_degree_fast_path_edge_cases(p):
-    fast = hurwitz_margins(np.array(p))
-    slow = hurwitz_margins(list(p))
-    assert fast.shape == slow.shape and np.all(np.isfinite(fast))
-    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-13)
+@pytest.mark.parametrize("p, want", [([0.0, 1.0, 2.0], [-1.0]),          # leading zero: s + 2
+                                     ([1.0, 0.0, 4.0], [0.0, -1.0]),      # s^2 + 4: marginal
+                                     ([-1.0, -3.0, -2.0], [-1.0, -2 / 3 ** 2 * 1.0]),
+                                     ([2.0, 1e300, 1e-300, 0.0], [-1.0, -0.0, -0.0, -0.0])])
+def test_small_degree_edge_cases_by_hand(p, want):
+    # [-1, -3, -2] is s^2 + 3 s + 2 (rho = 3); 2 s^3 + 1e300 s^2 + ... has rho = 5e299 and its
+    # lower coefficients underflow to 0 on the balanced scale
+    g = hurwitz_margins(np.array(p))
+    np.testing.assert_allclose(g, want, rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(hurwitz_margins(list(p)), g, rtol=0, atol=0)

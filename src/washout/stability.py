@@ -343,21 +343,16 @@ def hurwitz_margins(coeffs) -> np.ndarray:
     """
     if isinstance(coeffs, np.ndarray) and coeffs.dtype == np.float64 and 2 <= coeffs.size <= 4:
         vals = _small_margins(coeffs.tolist())  # every channel of the classical families
-        if vals is not None:
+        if vals is not None:  # (None: a zero or non-finite coefficient, checked below)
             return 0.0 - np.array(vals)
     a = _normalise(coeffs)
     n = a.size - 1
     if n == 0:
         return np.empty(0)
-    rho = _balance(a)
-    b = _rescale(a, rho, -np.arange(n + 1))
-    if n == 1:
-        vals = [b[1]]
-    elif n == 2:
-        vals = [b[1], b[2]]
-    elif n == 3:
-        vals = [b[1], b[2], b[3], b[1] * b[2] - b[3]]
+    if n <= 3:
+        vals = _small_margins(a.tolist())
     else:
+        b = _rescale(a, _balance(a), -np.arange(n + 1))
         h = _hurwitz_matrix(b)
         with np.errstate(divide="ignore", invalid="ignore"):
             vals = [np.linalg.det(h[:m, :m]) for m in range(1, n)] + [b[n]]
@@ -365,10 +360,10 @@ def hurwitz_margins(coeffs) -> np.ndarray:
 
 
 def _small_margins(c: list) -> list | None:
-    """:func:`hurwitz_margins`' values (before the sign) of degree 1-3 over Python floats: the
-    same balancing and the same logarithmic rescaling as the array path (equal to rounding),
-    at a tenth of its cost. None (the array path decides) for a zero leading coefficient or a
-    non-finite one."""
+    """:func:`hurwitz_margins`' values (before the sign) of degree 1-3, over Python floats (the
+    balancing of :func:`_balance` and the logarithmic rescaling of :func:`_rescale`, at a
+    tenth of numpy's cost on a few numbers). None for a zero leading coefficient or a
+    non-finite one (:func:`_normalise` then names the problem or strips the zeros)."""
     if c[0] == 0.0 or not all(math.isfinite(x) for x in c):
         return None
     a = [x / c[0] for x in c]
