@@ -556,3 +556,37 @@ def test_compiled_motion_pipeline_with_envelope_equals_pure(offset):
     n_lim = _compare(pure, fast, f, w)
     assert 0 < n_lim < 350
     assert pure.envelope.n_limited == fast.envelope.n_limited > 0
+
+
+def test_njit_cached_recompiles_when_a_callee_module_changes(tmp_path):
+    """numba keys a cache on the function's own file: a caller whose callee lives in another
+    module kept the callee's old machine code after an edit there. njit_cached drops it."""
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    (tmp_path / "callee.py").write_text("import numba\n@numba.njit(cache=True)\n"
+                                        "def g(x):\n    return x + 1.0\n")
+    (tmp_path / "caller.py").write_text(textwrap.dedent("""
+        import callee
+        from washout.kernels import njit_cached
+        def f(x):
+            return callee.g(x)
+        f = njit_cached(f, (callee,))
+        print(f(1.0))
+    """))
+    env = {**os.environ, "PYTHONPATH": f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}",
+           "NUMBA_CACHE_DIR": str(tmp_path)}
+
+    def run():
+        r = subprocess.run([sys.executable, "-c", "import caller"], cwd=tmp_path, env=env,
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        return float(r.stdout.split()[-1])
+
+    assert run() == 2.0
+    assert run() == 2.0  # from the cache
+    (tmp_path / "callee.py").write_text("import numba\n@numba.njit(cache=True)\n"
+                                        "def g(x):\n    return x + 10.0\n")
+    assert run() == 11.0  # plain njit(cache=True) on f still answers 2.0 here

@@ -324,10 +324,12 @@ def _wrap() -> None:
 
     _vb = numba.njit(cache=True)(_vb)
     _track = numba.njit(cache=True)(_track)
-    _lengths_into = numba.njit(cache=True)(_lengths_into)
-    _leg_stage = numba.njit(cache=True)(_leg_stage)
-    _step_kernel = numba.njit(cache=True)(_step_kernel)
-    _chunk_kernel = numba.njit(cache=True)(_chunk_kernel)
+    # these call kernels' IK formula and limiter scale: their caches follow kernels.py too
+    dep = (_kernels,)
+    _lengths_into = _kernels.njit_cached(_lengths_into, dep)
+    _leg_stage = _kernels.njit_cached(_leg_stage, dep)
+    _step_kernel = _kernels.njit_cached(_step_kernel, dep)
+    _chunk_kernel = _kernels.njit_cached(_chunk_kernel, dep)
     _JIT = (_step_kernel, _leg_stage, _chunk_kernel)
 
 

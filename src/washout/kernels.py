@@ -130,6 +130,48 @@ def _compiled() -> None:
             _wrap_all()
 
 
+def njit_cached(fn, depends=()):
+    """``numba.njit(cache=True)(fn)``, whose on-disk cache is dropped when the source of a
+    module in ``depends`` changes.
+
+    numba keys a function's cache on its own file only: a kernel that calls compiled functions
+    of another module (and so has their machine code inlined into its own) would go on loading
+    the old code after an edit there. The hash of those modules' sources is kept beside the
+    cache (``NAME.deps``); when it differs, the function's cache index is flushed and the
+    function recompiles once. If numba's cache internals are not where this expects, or the
+    cache folder is read-only, it behaves as plain ``njit(cache=True)``.
+    """
+    import hashlib
+    import os
+
+    from numba import njit
+
+    disp = njit(cache=True)(fn)
+    if not depends:
+        return disp
+    h = hashlib.sha256()
+    for m in depends:
+        with open(m.__file__, "rb") as fh:
+            h.update(fh.read())
+    digest = h.hexdigest()
+    try:
+        stamp = os.path.join(disp._cache._cache_path, f"{fn.__module__}.{fn.__name__}.deps")
+        try:
+            with open(stamp, encoding="ascii") as fh:
+                old = fh.read()
+        except FileNotFoundError:
+            old = None
+        if old != digest:
+            disp._cache.flush()
+            tmp = f"{stamp}.{os.getpid()}.tmp"
+            with open(tmp, "w", encoding="ascii") as fh:
+                fh.write(digest)
+            os.replace(tmp, stamp)
+    except (AttributeError, OSError):
+        pass
+    return disp
+
+
 def _wrap_all() -> None:
     global _READY
     from numba import njit
@@ -144,7 +186,8 @@ def _wrap_all() -> None:
     _judgekernel.jitted()
     g["_fitness_chunk"] = _judgekernel._fitness_chunk
     for name in _JITTED:
-        g[name] = njit(cache=True)(g[name])
+        g[name] = (njit_cached(g[name], (_judgekernel, _sosbank, _utilkernel))
+                   if name == "_fitness_pass" else njit(cache=True)(g[name]))
     _READY = True
 
 
@@ -1348,9 +1391,8 @@ def _fitness_pass(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff,
     (:func:`washout._judgekernel._fitness_chunk`). Every state and sum starts fresh (zeros)
     and is updated in place. Returns ``(nh, has_prev)``.
 
-    numba's on-disk cache of this kernel is keyed on this file only: after editing one of the
-    chunk kernels it calls (``_utilkernel.py``, ``_sosbank.py``, ``_judgekernel.py``), clear
-    the cache (``__pycache__/kernels._fitness_pass*``) or touch this file.
+    Its on-disk cache is dropped when one of the modules of the chunk kernels it calls
+    (``_utilkernel.py``, ``_sosbank.py``, ``_judgekernel.py``) changes (:func:`njit_cached`).
     """
     _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff, fw)
     n = f.shape[0]

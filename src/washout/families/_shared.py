@@ -77,19 +77,19 @@ def use_kernel(n: int, compiled: bool | None, warm: str | None = None) -> bool:
 
 
 @cache
-@cache
 def jitted(fn):
     """``fn`` compiled by ``numba.njit(cache=True)``, or None without numba (an optional
     accelerator, like :mod:`washout.kernels`, whose filter-section kernels the families' loops
-    call and which are compiled here first); one dispatcher per function and process."""
+    call and which are compiled here first, so the cache is dropped when ``kernels.py``
+    changes: :func:`washout.kernels.njit_cached`); one dispatcher per function and process."""
     try:
-        import numba
+        import numba  # noqa: F401  (availability)
     except ImportError:  # pragma: no cover - numba is in the test extra
         return None
     from washout import kernels
 
     kernels._compiled()
-    return numba.njit(cache=True)(fn)
+    return kernels.njit_cached(fn, (kernels,))
 
 
 def sos_table(filters) -> tuple[np.ndarray, np.ndarray]:
