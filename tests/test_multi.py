@@ -408,16 +408,17 @@ def test_eq16_front_facts():
     X = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
     F = p.evaluate(X)
     np.testing.assert_allclose(F, p.evaluate(-X), rtol=1e-12, atol=1e-12)
-    nd = moocore.is_nondominated(F)
+    nd = moocore.is_nondominated(F, keep_weakly=True)  # keep both mirror images (equal F)
     assert nd.sum() > 20
     assert (X[nd][:, 0] > 0).any() and (X[nd][:, 0] < 0).any()  # both branches present
     # the mirror image of every non-dominated grid point is not beaten by any grid point
     mirrored = p.evaluate(-X[nd])
-    assert moocore.is_nondominated(np.vstack([mirrored - 1e-9, F[nd]]))[: nd.sum()].all()
+    assert moocore.is_nondominated(np.vstack([mirrored - 1e-9, F[nd]]),
+                                  keep_weakly=True)[: nd.sum()].all()
     # the grid's non-dominated points are on the shipped front, and none of them beats it
     Fg, R = p.normalise(F[moocore.is_nondominated(F)]), p.normalise(p.reference_front())
     assert igd_plus(Fg, R) < 5e-3
-    assert moocore.is_nondominated(np.vstack([R - 1e-6, Fg]))[: len(R)].all()
+    assert moocore.is_nondominated(np.vstack([R - 1e-6, Fg]), keep_weakly=True)[: len(R)].all()
 
 
 def test_mop7_front_against_weighted_sums_and_ranges():

@@ -108,13 +108,14 @@ def spread(Fn, reference) -> float:
 def evaluate_front(F, problem, reference: np.ndarray | None = None) -> dict[str, float]:
     """``{"hv", "igd_plus", "spacing", "spread"}`` of ``F`` on ``problem``'s normalised objectives.
 
-    ``F`` is first reduced to its non-dominated points. ``reference`` defaults to
+    ``F`` is first reduced to its non-dominated points, each duplicate counted once (a repeated
+    point says nothing about a front's spread and would add a zero gap to the spacing). ``reference`` defaults to
     ``problem.reference_front()``.
     """
     F = np.atleast_2d(np.asarray(F, dtype=float))
     R = problem.reference_front() if reference is None else np.asarray(reference, dtype=float)
     if F.size:
-        F = F[moocore.is_nondominated(F)]
+        F = F[moocore.is_nondominated(F, keep_weakly=False)]
     Fn = normalise(F, problem.ideal, problem.nadir)
     Rn = normalise(R, problem.ideal, problem.nadir)
     return {
