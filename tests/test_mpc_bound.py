@@ -45,15 +45,17 @@ def _zero_motion_error(pr):
     return np.sqrt(np.mean(e**2))
 
 
-@pytest.mark.parametrize("fam, channel, col, perception", [
-    (BOX, "surge", 0, "mpc"), (BOX, "sway", 1, "mpc"), (LEGS, "surge", 0, "mpc"),
-    (BOX, "sway", 1, "metric")])
-def test_bound_is_below_the_mpc_in_both_modes(fam, channel, col, perception):
+# the leg polytope's QP costs 4x per ADMM iteration: 10000 iterations certify 0.923 there, 1 %
+# below the 20000 iterations' 0.932 and still within 2 % of the preview MPC's 0.939
+@pytest.mark.parametrize("fam, channel, col, perception, max_iter", [
+    (BOX, "surge", 0, "mpc", 20_000), (BOX, "sway", 1, "mpc", 20_000),
+    (LEGS, "surge", 0, "mpc", 10_000), (BOX, "sway", 1, "metric", 20_000)])
+def test_bound_is_below_the_mpc_in_both_modes(fam, channel, col, perception, max_iter):
     """(a) Each mode's motion is a feasible point of the QP: its error in the same model is at
     least the bound (and the bound is below doing nothing, also feasible)."""
     ref, _ = _ref(n=200, col=col, amp=3.0, start=30, length=100)
     pr = B.problem(fam, ref, channel, perception=perception)
-    b = B.solve(pr)
+    b = B.solve(pr, max_iter=max_iter)
     assert b.rms > 0
     for mode in ("preview", "causal"):
         acc, _ = B.mpc_motion(dataclasses.replace(fam, mode=mode), ref, 0.01)
@@ -80,7 +82,8 @@ def test_bound_vanishes_when_tilt_is_free_and_the_input_slow():
         out.append(b.rms_primal / np.sqrt(np.mean(ref[:, 0] ** 2)))
     assert out[0] > out[1] > out[2]
     assert out[2] < 0.01
-    strict = B.bound(BOX, ref, "surge")
+    # certified by weak duality whatever the iterations: 1000 give 0.2009 (20000: 0.2016)
+    strict = B.solve(B.problem(BOX, ref, "surge"), max_iter=1000)
     assert strict.rms > 0.1 * np.sqrt(np.mean(ref[:, 0] ** 2))  # 0.16 here
     # every limit huge and no tilt-rate bound: the translation follows exactly
     huge = dataclasses.replace(BOX, position_limit=BIG, velocity_limit=BIG,
@@ -94,9 +97,11 @@ def test_solution_satisfies_the_constraints(fam, channel, col):
     """(c) The converged motion, re-simulated from its accelerations, keeps every constraint
     (box, tilt rate, legs, at rest at the end) to the solver's tolerance, and its error equals
     the certified bound."""
-    ref, _ = _ref(n=70, col=col, amp=3.0, start=15, length=35)
+    # short (ADMM needs ~1e5 iterations to converge here whatever the length): the
+    # acceleration and tilt-rate bounds bind on most steps all the same
+    ref, _ = _ref(n=30, col=col, amp=3.0, start=6, length=15)
     ref[:, 3 if col else 4] = 0.03 * np.sin(np.linspace(0, 6, ref.shape[0]))  # a vehicle rate
-    pr = B.problem(fam, ref, channel, tail=20)
+    pr = B.problem(fam, ref, channel, tail=10)
     b = _exact(pr)
     # within the solver's tolerance (eps 1e-5; limits 0.06 rad/s .. 0.25 m)
     assert max(b.violation.values()) < 1e-4, b.violation
