@@ -45,10 +45,11 @@ def _zero_motion_error(pr):
     return np.sqrt(np.mean(e**2))
 
 
-# the leg polytope's QP costs 4x per ADMM iteration: 10000 iterations certify 0.923 there, 1 %
-# below the 20000 iterations' 0.932 and still within 2 % of the preview MPC's 0.939
+# ADMM iterations: with the MPC's model 10000 certify within 1 % of what 20000 do (box surge
+# 0.907 vs 0.908, sway 0.950 vs 0.952, legs 0.923 vs 0.932), 1.5-2 % below the preview MPC;
+# the metric model converges slower (0 after 10000, 0.20 after 20000)
 @pytest.mark.parametrize("fam, channel, col, perception, max_iter", [
-    (BOX, "surge", 0, "mpc", 20_000), (BOX, "sway", 1, "mpc", 20_000),
+    (BOX, "surge", 0, "mpc", 10_000), (BOX, "sway", 1, "mpc", 10_000),
     (LEGS, "surge", 0, "mpc", 10_000), (BOX, "sway", 1, "metric", 20_000)])
 def test_bound_is_below_the_mpc_in_both_modes(fam, channel, col, perception, max_iter):
     """(a) Each mode's motion is a feasible point of the QP: its error in the same model is at
