@@ -199,7 +199,9 @@ def test_report_end_to_end_rows_in_and_out_of_sample(tmp_path, capsys, monkeypat
 def test_report_row_mpc(tmp_path):
     # the mpc preset's row, as the report builds it, equals simulate of the preset
     rows = [r for r in rp.row_specs() if r.name == "mpc"]
-    train, oos = [scenario("step", rate=20.0)], [scenario("braking", rate=20.0)]
+    # each as short as the scenario allows (the MPC solves a QP per 10 ms step)
+    train = [scenario("step", rate=20.0, duration=13.0)]
+    oos = [scenario("braking", rate=20.0, duration=7.0)]
     rep = rp.build_report(tmp_path, rows=rows, budget=1, seeds=1, workers=1, figures=False,
                           training=train, out_of_sample=oos)
     (row,) = rep.table["rows"]
