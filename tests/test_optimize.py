@@ -302,7 +302,8 @@ def test_dask_client_map_gives_identical_result():
         def dask_map(func, iterable):
             return client.gather(client.map(func, list(iterable), pure=False))
 
-        kw = dict(bounds=[(-5, 5)] * 5, budget=600, seed=9)
+        # 38 generations (one scheduler round trip each: 4 ms an evaluation)
+        kw = dict(bounds=[(-5, 5)] * 5, budget=300, seed=9)
         _same(minimize(sphere5, **kw), minimize(sphere5, workers=dask_map, **kw))
 
 
