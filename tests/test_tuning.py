@@ -17,7 +17,9 @@ RATE = "25"  # a coarse rate keeps these runs short
 
 
 def _problem():
-    return FitnessProblem([scenario("step", rate=25.0)], platform_preset("research"))
+    # the step at its minimum length: these runs check how tuning runs, not what it finds
+    return FitnessProblem([scenario("step", rate=25.0, duration=13.0)],
+                          platform_preset("research"))
 
 
 def test_optimize_through_main_writes_a_usable_stable_feasible_toml(tmp_path, capsys):
