@@ -109,8 +109,8 @@ def evaluate_front(F, problem, reference: np.ndarray | None = None) -> dict[str,
     """``{"hv", "igd_plus", "spacing", "spread"}`` of ``F`` on ``problem``'s normalised objectives.
 
     ``F`` is first reduced to its non-dominated points, each duplicate counted once (a repeated
-    point says nothing about a front's spread and would add a zero gap to the spacing). ``reference`` defaults to
-    ``problem.reference_front()``.
+    point says nothing about a front's spread and would add a zero gap to the spacing).
+    ``reference`` defaults to ``problem.reference_front()``.
     """
     F = np.atleast_2d(np.asarray(F, dtype=float))
     R = problem.reference_front() if reference is None else np.asarray(reference, dtype=float)
