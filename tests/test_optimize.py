@@ -213,6 +213,65 @@ def test_cmfwa_restart_mean_incumbent_restarts_ipop_at_the_best_point_with_a_lar
         FireworksOptimizer([(-5, 5)] * 2, options={"restart_mean": "best"})
 
 
+def _trap(X):
+    """[0, 1]^4: the objective falls towards the corner u_0 = 1, where a search from
+    u_0 = 0.95 with small steps stays, and has a deeper well at u_0 = 0.05, far along the first
+    coordinate only (the shape found on the washout tuning problem, docs/benchmarks-tuning.md)."""
+    X = np.atleast_2d(X)
+    u0 = X[:, 0]
+    return (0.5 * (1.0 - u0) - 2.0 * np.exp(-(((u0 - 0.05) / 0.05) ** 2))
+            + ((X[:, 1:] - 0.7) ** 2).sum(axis=1))
+
+
+def test_cmfwa_coordinate_sweep_finds_a_well_along_one_coordinate():
+    from scipy.optimize import minimize_scalar
+
+    ref = minimize_scalar(lambda u: float(_trap(np.array([[u, 0.7, 0.7, 0.7]]))[0]),
+                          bounds=(0.0, 0.2), method="bounded", options={"xatol": 1e-10})
+    kw = dict(seed=2, budget=3000, x0=[0.95] * 4)
+    base = {"sigma0": 0.1, "restarts": False}
+    plain = minimize(_trap, [(0, 1)] * 4, vectorized=True, options=base, **kw)
+    assert plain.x[0] > 0.99 and plain.fun > -0.01  # the corner: the well is never seen
+    opt = FireworksOptimizer([(0, 1)] * 4, options={**base, "sweep": 10, "sweep_at": 0.5}, **kw)
+    sweeps = []
+    while not opt.done:
+        X = opt.ask()
+        if opt._engine.sweep is not None:
+            sweeps.append((X.copy(), np.array(opt._engine.sweep["base"][0])))
+        opt.tell(X, _trap(X))
+    r = opt.result()
+    assert r.x[0] == pytest.approx(ref.x, abs=1e-4) and r.fun == pytest.approx(ref.fun, abs=1e-7)
+    # the first sweep: at half the budget, from the core's best; 4 x 10 points, each the base
+    # with one coordinate moved, one value in each tenth of that coordinate's range
+    X, b = sweeps[0]
+    assert X.shape == (40, 4)
+    moved = X != b
+    assert (moved.sum(axis=1) <= 1).all()
+    for i in range(4):
+        vals = X[10 * i: 10 * i + 10, i]
+        assert (np.floor(vals * 10) == np.arange(10)).all()
+    assert len(sweeps) >= 2  # it found the well, so it swept again from there
+    for bad in ({"sweep": -1}, {"sweep": 2.5}, {"sweep_rounds": 0}, {"sweep_at": 1.0},
+                {"sweep_sigma": 0.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            FireworksOptimizer([(0, 1)] * 4, options=bad)
+
+
+def test_cmfwa_checkpoint_inside_a_sweep_resumes_exactly():
+    kw = dict(method="cmfwa", seed=5, budget=2500, x0=[0.5, 0.5],
+              options={"sweep": 6, "sweep_at": 0.3, "tol_fun": 1e-6})
+    full = _run(FireworksOptimizer([(-4, 4)] * 2, **kw)).result()
+    opt = FireworksOptimizer([(-4, 4)] * 2, **kw)
+    while opt._engine is None or opt._engine.sweep is None:
+        assert not opt.done, "no sweep was started"
+        X = opt.ask()
+        f, G = con_combined_vec(X)
+        opt.tell(X, f, G)
+    resumed = FireworksOptimizer.from_state(json.loads(json.dumps(opt.state_dict())))
+    assert resumed._engine.sweep == opt._engine.sweep
+    _same(full, _run(resumed).result())
+
+
 @pytest.mark.parametrize("method", ["cmfwa", "gfwa", "lotfwa"])
 def test_new_methods_reproducible_by_seed(method):
     kw = dict(bounds=[(-5, 5)] * 5, budget=2000, vectorized=True, method=method)

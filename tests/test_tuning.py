@@ -221,15 +221,17 @@ def test_classical_equivalent_of_the_improved_preset_is_table1_with_a_slow_rotat
     assert p.translational.omega_n == (2.5, 4.0, 4.0) and p.tilt.omega_n == (5.0, 8.0)
 
 
-def test_tuning_starts_cmfwa_with_the_smaller_step_of_tuning_options():
+def test_tuning_runs_cmfwa_with_the_tuning_options():
     # TUNING_OPTIONS["cmfwa"]: sigma0 0.2 (the optimizer's own default, 0.3, is for random
-    # starts); tune() without options must run exactly as with that option given
+    # starts), coordinate sweeps and the sooner flat-value restart (their effect is tested in
+    # test_optimize); tune() without options must run exactly as with those options given
     from washout.tuning import TUNING_OPTIONS
 
-    assert TUNING_OPTIONS["cmfwa"] == {"sigma0": 0.2}
+    opts = {"sigma0": 0.2, "sweep": 10, "sweep_at": 0.8, "tol_fun": 1e-7}
+    assert TUNING_OPTIONS["cmfwa"] == opts
     kw = dict(budget=40, seed=3)
     default = tune(_problem(), preset("improved"), **kw)
-    given = tune(_problem(), preset("improved"), options={"sigma0": 0.2}, **kw)
-    other = tune(_problem(), preset("improved"), options={"sigma0": 0.3}, **kw)
+    given = tune(_problem(), preset("improved"), options=opts, **kw)
+    other = tune(_problem(), preset("improved"), options={**opts, "sigma0": 0.3}, **kw)
     assert default.history == given.history
     assert default.history != other.history

@@ -147,7 +147,13 @@ _MAX_CHECKPOINT_BYTES = 100_000_000
 #: improved-train 92.227 against 92.667, classical-train 94.307 against 94.697, classical-paper
 #: 11.071 against 11.017 (pycma's CMA-ES, sigma0 0.3: 11.154, 92.481, 94.524, 11.049); 5000 and
 #: 20000 in ``docs/benchmarks-tuning.md``.
-TUNING_OPTIONS = {"dynfwa": {"core_amplitude_max": 0.2}, "cmfwa": {"sigma0": 0.2}}
+#: CM-FWA also sweeps single coordinates over their whole range (``sweep`` 10 values each)
+#: before every restart and once at ``sweep_at`` 0.8 of the budget, and restarts on a flat
+#: best value sooner (``tol_fun`` 1e-7 instead of 1e-12): the converged run sits in a corner of
+#: the box with a better valley at the far end of single coordinates (``guided.py``'s docstring;
+#: figures in ``docs/benchmarks-tuning.md``, "Coordinate sweeps").
+TUNING_OPTIONS = {"dynfwa": {"core_amplitude_max": 0.2},
+                  "cmfwa": {"sigma0": 0.2, "sweep": 10, "sweep_at": 0.8, "tol_fun": 1e-7}}
 
 
 def default_method() -> str:

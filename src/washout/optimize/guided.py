@@ -63,6 +63,20 @@ tournament. Departures from the sources, each measured in ``docs/benchmarks-fire
   start at the incumbent with the step ``restart_sigma`` (default ``sigma0``), searching the
   neighbourhood of the best point found for other basins. Measured on the tuning problem in
   ``docs/benchmarks-tuning.md``.
+- Coordinate sweeps (option ``sweep = k``, this package's; 0, the optimizer's default, turns
+  them off; ``washout.tuning.TUNING_OPTIONS`` turns them on): before each restart of the core,
+  and once when ``sweep_at`` of the budget is spent, the best point of the core's run is
+  evaluated with one coordinate at a time set to ``k`` stratified random values of its whole
+  range (``d k`` points, one batch). If one is better (Deb's rules) the sweep is repeated from
+  it (``sweep_rounds`` sweeps at most) and the core restarts there with the default spark count
+  and the step ``sweep_sigma`` (default ``local_sigma``); otherwise the planned restart (or the
+  current run) goes on. Why: on the washout tuning problem the converged core sits in a corner
+  of the box with a much better value at the far end of single coordinates (the paper
+  scenario, classical space: the heave high-pass ``omega_n`` from its upper to near its lower
+  bound takes J from 10.97 to 10.60), a valley that no Gaussian step of a converged CMA run
+  reaches and IPOP's random restarts do not find (``docs/benchmarks-tuning.md``). A sweep is
+  the one-dimensional global search of coordinate descent; ``sweep_at`` gives budgets too
+  small for a restart one.
 - The default is ``n_fireworks = 1`` (core only, i.e. CMA-ES with Deb's rules and IPOP
   restarts); ``n_fireworks > 1`` adds auxiliary GFWA fireworks with the loser-out tournament,
   each with as many sparks as the core. On the shifted functions at d = 10 (100 000
@@ -108,7 +122,8 @@ ENGINE_OPTIONS = {
     "cmfwa": dict(_GUIDED, n_fireworks=1, n_sparks=None, sigma0=0.3, popsize=None,
                   restarts=True, popsize_growth=2.0, tol_x=1e-12, tol_fun=1e-12, active=True,
                   boundary="linquad", end_phase=True, local_sigma=0.05,
-                  restart_mean="random", restart_sigma=None),
+                  restart_mean="random", restart_sigma=None, sweep=0, sweep_rounds=3,
+                  sweep_sigma=None, sweep_at=None),
 }
 
 
@@ -149,6 +164,18 @@ def validate_options(method, opts):
         if opts["restart_sigma"] is not None and not opts["restart_sigma"] > 0:
             raise ValueError(f"options['restart_sigma']: expected None or > 0, got "
                              f"{opts['restart_sigma']!r}")
+        for key in ("sweep", "sweep_rounds"):
+            v = opts[key]
+            if isinstance(v, bool) or int(v) != v or v < (0 if key == "sweep" else 1):
+                raise ValueError(f"options[{key!r}]: expected an integer >= "
+                                 f"{0 if key == 'sweep' else 1}, got {v!r}")
+            opts[key] = int(v)
+        if opts["sweep_sigma"] is not None and not opts["sweep_sigma"] > 0:
+            raise ValueError(f"options['sweep_sigma']: expected None or > 0, got "
+                             f"{opts['sweep_sigma']!r}")
+        if opts["sweep_at"] is not None and not 0.0 < opts["sweep_at"] < 1.0:
+            raise ValueError(f"options['sweep_at']: expected None or a fraction of the budget "
+                             f"in (0, 1), got {opts['sweep_at']!r}")
         if not opts["popsize_growth"] >= 1.0:
             raise ValueError(f"options['popsize_growth']: expected >= 1, got "
                              f"{opts['popsize_growth']!r}")
@@ -329,6 +356,8 @@ class GuidedEngine:
         self.ipop_lam = None               # its spark count
         self.local = False                 # the current core run is a local (end-phase) one
         self.inc = None                    # incumbent over all runs (u, f, cv)
+        self.sweep = None                  # a coordinate sweep in progress (dict) or None
+        self.swept_at = False              # the sweep at options["sweep_at"] of the budget
         self.evals_per_gen = 1
 
     # ---------------------------------------------------------------- helpers
@@ -359,6 +388,8 @@ class GuidedEngine:
             return U
         if self.phase == 1:
             return self._guiding_sparks()
+        if self.sweep is not None:
+            return self._sweep_points(rng)
         parts, owner = [], []
         k = self._aux_sparks()
         for i in range(n):
@@ -378,6 +409,59 @@ class GuidedEngine:
         U = np.concatenate(parts, axis=0)
         self.evals_per_gen = len(U) + (n - (1 if self.core else 0))
         return U
+
+    def _begin_sweep(self, lam, mean, sigma):
+        """Sweep around the core's best point, then start the core run ``(lam, mean, sigma)``
+        (``lam`` None: go on with the current run) unless the sweep finds a better point."""
+        self.sweep = {"lam": lam, "sigma": sigma,
+                      "mean": None if mean is None else np.asarray(mean).tolist(),
+                      "round": 0, "improved": False,
+                      "base": [self.X[0].tolist(), float(self.f[0]), float(self.cv[0])]}
+
+    def _sweep_points(self, rng):
+        """The sweep's base point with one coordinate at a time moved to ``k`` stratified
+        random values of its whole range (``k = options["sweep"]``): ``d * k`` points."""
+        k, d = self.o["sweep"], self.d
+        vals = (np.arange(k)[None, :] + rng.random((d, k))) / k       # (d, k) stratified
+        U = np.repeat(np.asarray(self.sweep["base"][0])[None, :], d * k, axis=0)
+        U[np.arange(d * k), np.repeat(np.arange(d), k)] = vals.reshape(-1)
+        self.owner = np.full(d * k, -1)
+        return U
+
+    def _sweep_told(self, U, f, cv, rng, nfev, budget):
+        """Absorb a sweep: sweep again from an improved base (``sweep_rounds`` sweeps at most);
+        then start the core at the improved base with the default spark count and the step
+        ``sweep_sigma``, or, if nothing improved, the planned run (or go on with the current)."""
+        tol, o, sw = self.o["feasibility_tol"], self.o, self.sweep
+        j = int(deb_argsort(f, cv, tol)[0])
+        base = sw["base"]
+        better = bool(deb_better(f[j], cv[j], base[1], base[2], tol))
+        if better:
+            sw["base"] = [U[j].tolist(), float(f[j]), float(cv[j])]
+            sw["improved"] = True
+            if bool(deb_better(f[j], cv[j], self.inc[1], self.inc[2], tol)):
+                self.inc = (U[j].copy(), float(f[j]), float(cv[j]))
+        sw["round"] += 1
+        if better and sw["round"] < o["sweep_rounds"] and budget - nfev >= self.d * o["sweep"]:
+            return
+        self.sweep = None
+        if sw["lam"] is None and not sw["improved"]:
+            return  # a scheduled sweep found nothing: the core's run goes on
+        lam, sigma = sw["lam"], sw["sigma"]
+        mean = None if sw["mean"] is None else np.asarray(sw["mean"], dtype=float)
+        if sw["improved"]:
+            # a better basin along one coordinate: refine it with the default spark count;
+            # bookkept like an end-phase run (IPOP's growth goes on from the last IPOP run)
+            lam = self._core_lam()
+            sigma = o["local_sigma"] if o["sweep_sigma"] is None else o["sweep_sigma"]
+            b = np.asarray(sw["base"][0], dtype=float)
+            mean = linquad_inverse(b) if o["boundary"] == "linquad" else b
+            self.local = True
+        self._start_core(lam, mean, sigma)
+
+    def _start_core(self, lam, mean, sigma):
+        self.cma = _CMA(self.d, lam, mean, sigma, self.o["active"])
+        self.X[0], self.f[0], self.cv[0] = np.clip(mean, 0.0, 1.0), np.inf, np.inf
 
     def _guiding_sparks(self):
         U, f, cv = self.last
@@ -401,6 +485,9 @@ class GuidedEngine:
         generation ended."""
         tol = self.o["feasibility_tol"]
         owner = self.owner[: len(U)]
+        if self.sweep is not None:
+            self._sweep_told(U, f, cv, rng, nfev, budget)
+            return True
         if self.X is None:
             n = self.o["n_fireworks"]
             X = rng.random((n, self.d)) if len(U) < n else U.copy()
@@ -465,6 +552,13 @@ class GuidedEngine:
                     self.X[i] = rng.random(self.d)
                     self.f[i], self.cv[i] = np.inf, np.inf
                     self.A[i] = o["amplitude_init"]
+        if (self.core and o["sweep"] and o["sweep_at"] is not None and not self.swept_at
+                and nfev >= o["sweep_at"] * budget and budget - nfev >= self.d * o["sweep"]):
+            # once, at a fraction of the budget: a sweep around the core's best; its run goes
+            # on unchanged unless the sweep finds a better point
+            self.swept_at = True
+            self._begin_sweep(None, None, None)
+            return
         if self.core and o["restarts"] and self.cma.stop(o["tol_x"], o["tol_fun"]):
             self.restarts += 1
             if not self.local:
@@ -489,8 +583,10 @@ class GuidedEngine:
                             else self.inc[0].copy())
                 else:
                     mean = rng.random(self.d)
-            self.cma = _CMA(self.d, lam, mean, sigma, o["active"])
-            self.X[0], self.f[0], self.cv[0] = np.clip(mean, 0.0, 1.0), np.inf, np.inf
+            if o["sweep"] and budget - nfev >= self.d * o["sweep"]:
+                self._begin_sweep(lam, mean, sigma)  # sweeps first, then this run
+            else:
+                self._start_core(lam, mean, sigma)
 
     # ---------------------------------------------------------------- state
     def state(self):
@@ -508,7 +604,8 @@ class GuidedEngine:
                 "local_restarts": self.local_restarts, "run_start": self.run_start,
                 "ipop_cost": self.ipop_cost, "ipop_lam": self.ipop_lam, "local": self.local,
                 "inc": None if self.inc is None else [arr(self.inc[0]), self.inc[1],
-                                                      self.inc[2]]}
+                                                      self.inc[2]],
+                "sweep": self.sweep, "swept_at": self.swept_at}
 
     def load(self, s):
         d = self.d
@@ -540,3 +637,5 @@ class GuidedEngine:
         self.local = bool(s.get("local", False))
         inc = s.get("inc")
         self.inc = None if inc is None else (arr(inc[0]), float(inc[1]), float(inc[2]))
+        self.sweep = s.get("sweep")
+        self.swept_at = bool(s.get("swept_at", False))
