@@ -262,27 +262,80 @@ def _step_kernel(st, T, n, vel, acc, ds, exc, a, b, h, glo, ghi, vL, aL, lo, hi,
     return (1 if dev else 0) + (2 if legdev else 0)
 
 
+#: Samples per block of :func:`_chunk_kernel`'s three passes (its scratch stays in cache).
+_BLOCK = 256
+
+
 def _chunk_kernel(st, T, n0, vel, acc, ds, exc, a, b, h, glo, ghi, vL, aL, lo, hi, dt, dsL,
-                  tol, out_pose, out_legs, out_flag, limit, grid, ltol, ftol, max_iter, buf):
+                  tol, out_pose, out_legs, out_flag, grid, ltol, ftol, max_iter, buf, qb, Lb,
+                  db):
     """:func:`_step_kernel` over the rows ``n0, n0 + 1, ...`` of the joint-plane targets ``T``
-    (n, 6), outputs into ``out_*``. Where the limiter must act: with ``limit``, its scale
-    (:func:`washout.kernels._scale`, the compiled :meth:`PoseLimiter.scale`, with ``grid``,
-    ``ltol``, ``ftol``, ``max_iter``, scratch ``buf`` (6,)) and the actuator stage here;
-    otherwise it stops at that row and returns its index for the caller. Returns ``n`` when
-    every row is done."""
-    for n in range(n0, T.shape[0]):
-        code = _step_kernel(st, T, n, vel, acc, ds, exc, a, b, h, glo, ghi, vL, aL, lo, hi,
-                            dt, dsL, tol)
-        if code < 0:
-            if not limit:
-                return n
-            s = _scale(a, b, h, exc, glo, ghi, st[_Q], grid, ltol, ftol, max_iter, buf)
-            _leg_stage(s, exc, st, a, b, h, vL, aL, lo, hi, dt, dsL, tol)
+    (n, 6), outputs into ``out_*``; where the limiter must act, its scale
+    (:func:`washout.kernels._scale`, :meth:`PoseLimiter.scale`'s operations, with ``grid``,
+    ``ltol``, ``ftol``, ``max_iter``, scratch ``buf`` (6,)) and :func:`_leg_stage`'s
+    operations. Returns ``n``.
+
+    The same operations as the steps, reordered: the DOF stage does not depend on the limiter
+    or the actuator stage, and the leg lengths of one row not on the other rows, so each block
+    of ``_BLOCK`` rows runs three passes (DOF trackers into ``qb``; the IK, the limiter's test
+    and scale into ``out_pose`` and ``Lb``; the actuator trackers), each a short loop whose
+    samples the processor can overlap (one step's loop body is too long for that). Scratch
+    ``qb``, ``Lb`` (``_BLOCK``, 6), ``db`` (``_BLOCK``,) int."""
+    n = T.shape[0]
+    for s0 in range(n0, n, _BLOCK):
+        m = min(_BLOCK, n - s0)
+        # pass 1: the DOF stage (the loop of _step_kernel)
+        for j in range(m):
+            dev = 0
+            for k in range(6):
+                e = exc[k]
+                t = T[s0 + j, k]
+                tk = min(max(t, -e), e)
+                vt = min(max((tk - min(max(st[_PREV, k], -e), e)) / dt, -vel[k]), vel[k])
+                st[_Q, k], st[_QD, k] = _track(st[_Q, k], st[_QD, k], tk, vt, vel[k], acc[k],
+                                               -e, e, dt, ds[k])
+                qb[j, k] = st[_Q, k]
+                if abs(st[_Q, k] - t) > tol:
+                    dev = 1
+                st[_PREV, k] = t
+            db[j] = dev
+        # pass 2: the limiter's first test on the legs of q (PoseLimiter.scale: within the
+        # excursions and the limited stroke it leaves the pose alone), else its scale
+        for j in range(m):
+            _lengths_into(qb, j, 1.0, a, b, h, Lb, j)
+            gap = min(Lb[j, 0] - glo, ghi - Lb[j, 0])
+            for i in range(1, 6):
+                gap = min(gap, Lb[j, i] - glo, ghi - Lb[j, i])
+            if gap >= 0:
+                for k in range(6):
+                    out_pose[s0 + j, k] = qb[j, k]
+            else:
+                s = _scale(a, b, h, exc, glo, ghi, qb[j], grid, ltol, ftol, max_iter, buf)
+                for k in range(6):
+                    v = s * qb[j, k] if s < 1.0 else qb[j, k]
+                    out_pose[s0 + j, k] = min(max(v, -exc[k]), exc[k]) if s < 1.0 else v
+                _lengths_into(out_pose, s0 + j, 1.0, a, b, h, Lb, j)
+                db[j] = 1
+        # pass 3: the actuator stage (_leg_stage)
+        for j in range(m):
+            legdev = False
+            for i in range(6):
+                Lp = st[_LT, i]
+                Lt = Lb[j, i]
+                st[_LP, i] = Lp
+                st[_LT, i] = Lt
+                vt = min(max((Lt - Lp) / dt, -vL), vL)
+                st[_L, i], st[_LD, i] = _track(st[_L, i], st[_LD, i], Lt, vt, vL, aL, lo, hi,
+                                               dt, dsL)
+                out_legs[s0 + j, i] = st[_L, i]
+                if abs(st[_L, i] - Lt) > tol:
+                    legdev = True
+            out_flag[s0 + j] = db[j] != 0 or legdev
+    if n > n0:  # the state rows a step leaves: the last pose and its legs
         for k in range(6):
-            out_pose[n, k] = st[_POSE, k]
-            out_legs[n, k] = st[_L, k]
-        out_flag[n] = code != 0
-    return T.shape[0]
+            st[_POSE, k] = out_pose[n - 1, k]
+            st[_SCR, k] = Lb[(n - 1 - n0) % _BLOCK, k]
+    return n
 
 
 def _pure(fn, **env):
@@ -298,7 +351,8 @@ _lengths_into_py = _pure(_lengths_into)
 _leg_stage_py = _pure(_leg_stage, _track=_track_py, _lengths_into=_lengths_into_py)
 _step_kernel_py = _pure(_step_kernel, _track=_track_py, _lengths_into=_lengths_into_py,
                         _leg_stage=_leg_stage_py)
-_chunk_kernel_py = _pure(_chunk_kernel, _step_kernel=_step_kernel_py)
+_chunk_kernel_py = _pure(_chunk_kernel, _track=_track_py,
+                         _lengths_into=_lengths_into_py)
 _JIT = None
 
 
@@ -452,21 +506,9 @@ class MotionEnvelope:
         args = (self._vel_a, self._acc_a, self._ds_a, self._exc_a, self._a, self._b, lim._h,
                 lim._lo, lim._hi, self.vL, self.aL, self.Llo, self.Lhi, self.dt,
                 self._dsafe_L, _TOL)
-        # compiled, the limiter's scale runs inside the kernel (the same operations as
-        # PoseLimiter.scale); interpreted, the kernel returns to it here
-        lim_args = (self.jit, int(lim.grid), float(lim.tol), float(_FTOL), int(_MAX_ITER),
-                    np.empty(6))
-        i = 0
-        while i < n:
-            i = self._chunk_kernel(st, Q, i, *args, pose, legs, flag, *lim_args)
-            if i == n:
-                break
-            # the limiter acts on this row: its own scale, then the actuator stage (as _kernel_step)
-            s = lim.scale(st[0].tolist())
-            self._leg_stage(s, self._exc_a, st, self._a, self._b, lim._h, self.vL,
-                            self.aL, self.Llo, self.Lhi, self.dt, self._dsafe_L, _TOL)
-            pose[i], legs[i], flag[i] = st[4], st[5], True
-            i += 1
+        lim_args = (int(lim.grid), float(lim.tol), float(_FTOL), int(_MAX_ITER), np.empty(6),
+                    np.empty((_BLOCK, 6)), np.empty((_BLOCK, 6)), np.empty(_BLOCK, dtype=np.int64))
+        self._chunk_kernel(st, Q, 0, *args, pose, legs, flag, *lim_args)
         if n:
             self.target = Q[-1].tolist()
             self.joint = pose[-1].tolist()
