@@ -23,71 +23,105 @@ DEV, LV, LA, Q, QV, QA = range(6)
 def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
     """q, L (n, 6); hq, hL (2, 6) the last two samples of the history (nh of them valid);
     lim = [leg_min, leg_max, leg_mid, leg_vmax, leg_amax]; mx (6, 6) maxima, margin (1,),
-    bad (2,) counts, all updated in place."""
+    bad (2,) counts, all updated in place.
+
+    One column at a time (a leg, then a pose coordinate), its maxima in local variables: the
+    same differences as a sample-by-sample pass, and maxima and minima do not depend on the
+    order in which they are taken (NaN never wins a comparison in either order), so the same
+    numbers, without the loop-carried loads and stores of a (6, 6) array each sample."""
     n = q.shape[0]
+    if n == 0:
+        return nh
     dt2 = dt * dt
-    # the largest raw differences of this chunk, divided by dt (dt^2) once at its end: the
-    # same maxima as dividing every sample (rounding is monotonic), without 24 divisions a
-    # sample; the counts, which compare every sample with its limit, still divide
-    raw = np.zeros((4, 6))  # |dL| |d2L| |dq| |d2q|
-    for k in range(n):
-        over = False
-        over_rate = False
-        for j in range(6):
+    # per-sample violation flags, or-ed over the columns: 1 stroke or leg speed, 2 DOF rate
+    flag = np.zeros(n if counts else 0, dtype=np.uint8)
+    lo, hi, mid, lv, la = lim[0], lim[1], lim[2], lim[3], lim[4]
+    mg = margin[0]
+    for j in range(6):
+        # the leg: stroke deviation and margin, raw first and second differences
+        dev = mx[DEV, j]
+        r0 = 0.0
+        r1 = 0.0
+        p0, p1 = hL[0, j], hL[1, j]
+        for k in range(n):
             x = L[k, j]
-            y = q[k, j]
-            d = abs(x - lim[2])
-            if d > mx[DEV, j]:
-                mx[DEV, j] = d
-            m = min(x - lim[0], lim[1] - x)
-            if m < margin[0]:
-                margin[0] = m
-            ay = abs(y)
-            if ay > mx[Q, j]:
-                mx[Q, j] = ay
+            d = abs(x - mid)
+            if d > dev:
+                dev = d
+            m = min(x - lo, hi - x)
+            if m < mg:
+                mg = m
             dl = 0.0
             ddl = 0.0
+            if nh + k >= 1:
+                dL = x - p1
+                dl = abs(dL)
+                if nh + k >= 2:
+                    ddl = abs(dL - (p1 - p0))
+            if dl > r0:
+                r0 = dl
+            if ddl > r1:
+                r1 = ddl
+            if counts:
+                if m < 0 or dl / dt > lv or ddl / dt2 > la:
+                    flag[k] |= 1
+            p0 = p1
+            p1 = x
+        mx[DEV, j] = dev
+        # the pose coordinate: excursion, raw first and second differences
+        aq = mx[Q, j]
+        r2 = 0.0
+        r3 = 0.0
+        p0, p1 = hq[0, j], hq[1, j]
+        e, v, a = exc[j], vel[j], acc[j]
+        for k in range(n):
+            y = q[k, j]
+            ay = abs(y)
+            if ay > aq:
+                aq = ay
             dy = 0.0
             ddy = 0.0
-            if nh >= 1:
-                dL = x - hL[1, j]
-                dq = y - hq[1, j]
-                dl = abs(dL)
+            if nh + k >= 1:
+                dq = y - p1
                 dy = abs(dq)
-                if nh >= 2:
-                    ddl = abs(dL - (hL[1, j] - hL[0, j]))
-                    ddy = abs(dq - (hq[1, j] - hq[0, j]))
-            if dl > raw[0, j]:
-                raw[0, j] = dl
-            if ddl > raw[1, j]:
-                raw[1, j] = ddl
-            if dy > raw[2, j]:
-                raw[2, j] = dy
-            if ddy > raw[3, j]:
-                raw[3, j] = ddy
+                if nh + k >= 2:
+                    ddy = abs(dq - (p1 - p0))
+            if dy > r2:
+                r2 = dy
+            if ddy > r3:
+                r3 = ddy
             if counts:
-                if m < 0 or dl / dt > lim[3] or ddl / dt2 > lim[4] or ay > exc[j]:
-                    over = True
-                if dy / dt > vel[j] or ddy / dt2 > acc[j]:
-                    over_rate = True
-        if counts:
-            if over:
-                bad[0] += 1
-            if over_rate:
-                bad[1] += 1
-        for j in range(6):
-            hL[0, j] = hL[1, j]
-            hL[1, j] = L[k, j]
-            hq[0, j] = hq[1, j]
-            hq[1, j] = q[k, j]
-        if nh < 2:
-            nh += 1
+                if ay > e:
+                    flag[k] |= 1
+                if dy / dt > v or ddy / dt2 > a:
+                    flag[k] |= 2
+            p0 = p1
+            p1 = y
+        mx[Q, j] = aq
+        # the largest raw differences of this chunk, divided by dt (dt^2) once: the same
+        # maxima as dividing every sample (rounding is monotonic), without 24 divisions a
+        # sample; the counts, which compare every sample with its limit, still divide
+        for row, r, scale in ((LV, r0, dt), (LA, r1, dt2), (QV, r2, dt), (QA, r3, dt2)):
+            w = r / scale
+            if w > mx[row, j]:
+                mx[row, j] = w
+    margin[0] = mg
+    if counts:
+        b0 = 0
+        b1 = 0
+        for k in range(n):
+            b0 += flag[k] & 1
+            b1 += flag[k] >> 1
+        bad[0] += b0
+        bad[1] += b1
+    # the history: the last two samples
     for j in range(6):
-        for row, r, scale in ((LV, 0, dt), (LA, 1, dt2), (QV, 2, dt), (QA, 3, dt2)):
-            v = raw[r, j] / scale
-            if v > mx[row, j]:
-                mx[row, j] = v
-    return nh
+        if n >= 2:
+            hL[0, j], hq[0, j] = L[n - 2, j], q[n - 2, j]
+        else:
+            hL[0, j], hq[0, j] = hL[1, j], hq[1, j]
+        hL[1, j], hq[1, j] = L[n - 1, j], q[n - 1, j]
+    return min(nh + n, 2)
 
 
 def jitted():
