@@ -106,11 +106,25 @@ LOCK = threading.RLock()
 _PURE: dict = {}
 
 
+#: Kernels that numba inlines into their callers (``inline="always"``, at numba's IR level).
+_INLINE: set = set()
+
+
 def _jit(fn):
     """Mark ``fn`` as a kernel: :func:`_compiled` replaces it by ``numba.njit(cache=True)(fn)``."""
     _JITTED.append(fn.__name__)
     _PURE[fn.__name__] = fn
     return fn
+
+
+def _jit_inline(fn):
+    """:func:`_jit`, and inlined into every compiled caller: numba compiles each function into
+    a module of its own and links them after optimising, so a small helper with array
+    arguments and a loop (a filter section's step) stays a call, arrays passed field by field,
+    on every sample; inlined, its loads and stores join the caller's. The same operations
+    (no fast-math, no contraction), so the same numbers."""
+    _INLINE.add(fn.__name__)
+    return _jit(fn)
 
 
 def _compiled() -> None:
@@ -186,8 +200,12 @@ def _wrap_all() -> None:
     _judgekernel.jitted()
     g["_fitness_chunk"] = _judgekernel._fitness_chunk
     for name in _JITTED:
-        g[name] = (njit_cached(g[name], (_judgekernel, _sosbank, _utilkernel))
-                   if name == "_fitness_pass" else njit(cache=True)(g[name]))
+        if name == "_fitness_pass":
+            g[name] = njit_cached(g[name], (_judgekernel, _sosbank, _utilkernel))
+        elif name in _INLINE:
+            g[name] = njit(cache=True, inline="always")(g[name])
+        else:
+            g[name] = njit(cache=True)(g[name])
     _READY = True
 
 
@@ -258,7 +276,7 @@ def vehicle_euler_rates(w, dt: float, euler0=(0.0, 0.0, 0.0), *, return_attitude
 
 # -- rate limiter ------------------------------------------------------------------------------
 
-@_jit
+@_jit_inline
 def _limit_step(p, u, c, m, q):
     """One sample of the tilt limiter: from angle ``p`` and last step ``u`` (the change of the
     angle over the last sample) toward the command ``c``; returns ``(angle, step)``.
@@ -779,7 +797,7 @@ _P_OFFSET, _P_EXC, _P_G, _P_TILT_DSTEP, _P_SIZE = 28, 31, 37, 38, 39
 _S_ATT, _S_TILT, _S_LAST, _S_BAD, _S_NBAD, _S_NLIM, _S_SIZE = 0, 3, 8, 14, 15, 16, 17
 
 
-@_jit
+@_jit_inline
 def _sos_step(coef, z, i0, i1, x):
     """One sample through sections ``i0:i1``: scipy's sosfilt arithmetic (FilterStepper)."""
     for i in range(int(i0), int(i1)):
@@ -790,7 +808,7 @@ def _sos_step(coef, z, i0, i1, x):
     return x
 
 
-@_jit
+@_jit_inline
 def _sos_start(coef, z, i0, i1, x0):
     """Sections ``i0:i1`` at the steady state of input ``x0`` (DiscreteFilter.initial_state)."""
     for i in range(int(i0), int(i1)):
