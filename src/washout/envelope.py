@@ -377,10 +377,12 @@ def _wrap() -> None:
     _rotation, _leg, _scale = _kernels._rotation, _kernels._leg, _kernels._scale
 
     _vb = numba.njit(cache=True)(_vb)
-    _track = numba.njit(cache=True)(_track)
+    # the tracker and the IK of a row are inlined into the kernels (numba would leave them
+    # calls, a dozen a sample, arrays passed field by field: kernels._jit_inline)
+    _track = numba.njit(cache=True, inline="always")(_track)
     # these call kernels' IK formula and limiter scale: their caches follow kernels.py too
     dep = (_kernels,)
-    _lengths_into = _kernels.njit_cached(_lengths_into, dep)
+    _lengths_into = _kernels.njit_cached(_lengths_into, dep, inline="always")
     _leg_stage = _kernels.njit_cached(_leg_stage, dep)
     _step_kernel = _kernels.njit_cached(_step_kernel, dep)
     _chunk_kernel = _kernels.njit_cached(_chunk_kernel, dep)

@@ -144,9 +144,9 @@ def _compiled() -> None:
             _wrap_all()
 
 
-def njit_cached(fn, depends=()):
-    """``numba.njit(cache=True)(fn)``, whose on-disk cache is dropped when the source of a
-    module in ``depends`` changes.
+def njit_cached(fn, depends=(), **options):
+    """``numba.njit(cache=True, **options)(fn)``, whose on-disk cache is dropped when the
+    source of a module in ``depends`` changes.
 
     numba keys a function's cache on its own file only: a kernel that calls compiled functions
     of another module (and so has their machine code inlined into its own) would go on loading
@@ -160,7 +160,7 @@ def njit_cached(fn, depends=()):
 
     from numba import njit
 
-    disp = njit(cache=True)(fn)
+    disp = njit(cache=True, **options)(fn)
     if not depends:
         return disp
     h = hashlib.sha256()
@@ -497,7 +497,7 @@ def _leg(a, b, i, x, y, z, r00, r10, r20, r01, r11, r21):
     return math.sqrt(lx * lx + ly * ly + lz * lz)
 
 
-@_jit
+@_jit_inline
 def _lengths(a, b, h, q0, q1, q2, q3, q4, q5, s, out):
     """Leg lengths of the pose ``s * q`` into ``out`` (6,): the operations of
     :meth:`washout.platform.PoseLimiter._lengths`."""
@@ -507,7 +507,7 @@ def _lengths(a, b, h, q0, q1, q2, q3, q4, q5, s, out):
         out[i] = _leg(a, b, i, x, y, z, r00, r10, r20, r01, r11, r21)
 
 
-@_jit
+@_jit_inline
 def _gap(a, b, h, lo, hi, q, s, buf):
     _lengths(a, b, h, q[0], q[1], q[2], q[3], q[4], q[5], s, buf)
     mn = buf[0]
