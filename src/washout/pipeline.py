@@ -152,9 +152,25 @@ class _Perceiver:
 
     def run(self, f: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Perceived ``fx fy fz wx wy wz`` (n, 6) of specific force and body rates (n, 3)."""
-        x = np.empty((f.shape[0], 6))
-        x[:, :3], x[:, 3:] = f, w
+        return self._bank.run_columns(_columns(f, w))
+
+    def run_columns(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`run` of ``x`` (n, 6), the columns ``f`` then ``w``."""
         return self._bank.run_columns(x)
+
+
+def _columns(f: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``[f w]`` (n, 6) of two (n, 3) arrays. Float64 C-contiguous ones are copied row by row
+    as 24-byte items (numpy's copy of a 3-column block into a strided one is about 2.5x
+    slower: a short inner loop per row); the same numbers."""
+    x = np.empty((f.shape[0], 6))
+    if (f.dtype == w.dtype == np.float64 and f.ndim == w.ndim == 2 and f.shape[1] == 3
+            and f.shape == w.shape and f.flags.c_contiguous and w.flags.c_contiguous):
+        xv = x.view("V24")
+        xv[:, 0], xv[:, 1] = f.view("V24")[:, 0], w.view("V24")[:, 0]
+    else:
+        x[:, :3], x[:, 3:] = f, w
+    return x
 
 
 class VehicleSide:
@@ -233,6 +249,18 @@ class _LimitedMotion:
         self._acted = np.zeros(2, dtype=bool)
 
     def run(self, head, acted, acceleration, euler, euler_rates):
+        """The limited motion's acceleration, Euler angles and rates (n, 3) each."""
+        idx, a, e, v = self.run_rows(head, acted)
+        if idx.size == 0:
+            return acceleration, euler, euler_rates
+        acc, eul, rates = acceleration.copy(), euler.copy(), euler_rates.copy()
+        acc[idx], eul[idx], rates[idx] = a, e, v
+        return acc, eul, rates
+
+    def run_rows(self, head, acted):
+        """The rows ``idx`` of the chunk where the limited motion differs from the commanded
+        one, and its acceleration, Euler angles and rates there, (len(idx), 3) each (what
+        :meth:`run` puts into those rows; the other rows are the commanded motion's)."""
         prev = self._prev
         self._prev = (head if prev is None or head.shape[0] >= 2
                       else np.concatenate([prev, head]))[-2:]
@@ -242,7 +270,8 @@ class _LimitedMotion:
         idx = np.flatnonzero(need)
         self.rows = idx
         if idx.size == 0:
-            return acceleration, euler, euler_rates
+            z = np.empty((0, 3))
+            return idx, z, z, z
         # time_derivatives on the rows that need them (with their two samples before)
         hist = head if prev is None else np.concatenate([prev, head])
         m = 0 if prev is None else prev.shape[0]
@@ -258,11 +287,7 @@ class _LimitedMotion:
             # from the start of the history, where time_derivatives pads with zeros as the
             # one definition says
             v, a = time_derivatives(hist, self.dt)
-        acc, eul, rates = acceleration.copy(), euler.copy(), euler_rates.copy()
-        acc[idx] = a[rows, :3]
-        eul[idx] = head[idx, 3:]
-        rates[idx] = v[rows, 3:]
-        return acc, eul, rates
+        return idx, a[rows, :3], head[idx, 3:], v[rows, 3:]
 
 
 class _FitnessTerms:
@@ -480,24 +505,23 @@ class Run:
             f, w = cues.felt_specific_force, cues.felt_angular_velocity  # fused in the kernel
         else:
             f, w = felt(cues.acceleration, euler, cues.euler_rates)
-        frame.perceived_commanded = self._perceive_cmd.run(f, w)
+        felt_cmd = _columns(f, w)
+        frame.perceived_commanded = self._perceive_cmd.run_columns(felt_cmd)
         frame.perceived = frame.perceived_commanded
         if self._limit:
             if head_limited is None:
                 head_limited = self._head(frame.limited)
             acted = frame.acted if frame.enveloped is None else frame.acted | frame.enveloped
-            motion = self._limited_motion.run(head_limited, acted, cues.acceleration,
-                                              euler, cues.euler_rates)
+            rows, *motion = self._limited_motion.run_rows(head_limited, acted)
             if self._acted == 0 and self._env_acted == 0:
                 # nothing limited yet: the same motion, the same perception
                 self._perceive_lim._bank.copy_state(self._perceive_cmd._bank)
             else:
-                fl, wl = f, w
-                rows = self._limited_motion.rows
+                felt_lim = felt_cmd
                 if rows.size:  # felt differs only where the differences replaced the motion
-                    fl, wl = f.copy(), w.copy()
-                    fl[rows], wl[rows] = felt(*(x[rows] for x in motion))
-                frame.perceived = self._perceive_lim.run(fl, wl)
+                    felt_lim = felt_cmd.copy()
+                    felt_lim[rows, :3], felt_lim[rows, 3:] = felt(*motion)
+                frame.perceived = self._perceive_lim.run_columns(felt_lim)
         # metrics (the limited motion), fitness (the commanded motion)
         if self._k is not None:  # both in one compiled pass, the same running sums
             _judgekernel.update(self, ref, ref_felt, frame.perceived_commanded,
