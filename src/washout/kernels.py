@@ -857,7 +857,7 @@ def _pipeline_step(pf, idx, coef, z, fz, a, b, st, out, scr, f0, f1, f2, w0, w1,
                  st[_S_TILT:_S_TILT + _C_EXTRA], out[12:18].reshape((1, 6)),
                  out[26:29].reshape((1, 3)), out[29:32].reshape((1, 3)),
                  scr[6:8].reshape((1, 2)), out[18:21].reshape((1, 3)),
-                 out[21:24].reshape((1, 3)))
+                 out[21:24].reshape((1, 3)), out[0:0].reshape((0, 6)))
     p0, p1, p2, e0, e1, e2 = out[12], out[13], out[14], out[15], out[16], out[17]
 
     # -- head pose -> joint-plane pose, limiter (PoseLimiter.step), IK, back to the head
@@ -1187,14 +1187,20 @@ def _cueing_run(pf, idx, coef, fz, f, vr, z, ts):
     tilt = np.empty((n, 2))
     felt_f = np.empty((n, 3))
     felt_w = np.empty((n, 3))
-    _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt_f, felt_w)
+    _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt_f, felt_w,
+                 np.empty((0, 6)))
     return pose, accel, rates, tilt, felt_f, felt_w
 
 
 @_jit
-def _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt_f, felt_w):
+def _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt_f, felt_w,
+                 rot):
     """The washout's one per-sample body (the batch kernels and the streaming step run it):
-    samples ``f``, ``vr`` into the output arrays, states ``z``, ``ts`` updated in place."""
+    samples ``f``, ``vr`` into the output arrays, states ``z``, ``ts`` updated in place.
+    ``rot`` (n, 6), unless it has no rows: the entries ``R00 R10 R20 R01 R11 R21`` of the
+    pose's rotation, the ones :func:`_rotation` gives and the leg lengths need (the same
+    formulas, so the IK of the fused fitness pass need not evaluate them again)."""
+    keep_rot = rot.shape[0] != 0
     n = f.shape[0]
     G = pf[_P_G]
     dt = pf[_P_DT]
@@ -1256,6 +1262,9 @@ def _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt
         R00, R01, R02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
         R10, R11, R12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
         R20, R21, R22 = -sp, cp * sr, cp * cr
+        if keep_rot:
+            rot[k, 0], rot[k, 1], rot[k, 2] = R00, R10, R20
+            rot[k, 3], rot[k, 4], rot[k, 5] = R01, R11, R21
         u0, u1, u2 = s0, s1, s2 - G
         ai0 = R00 * u0 + R01 * u1 + R02 * u2
         ai1 = R10 * u0 + R11 * u1 + R12 * u2
@@ -1392,7 +1401,7 @@ def run_cueing(params, trajectory, *, vehicle_rates=None):
 
 @_jit
 def _fitness_pass(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff, fw, X, q, L,
-                  a, b, h, off, dt, lim, exc, vel, acc, hq, hL, mx, margin, bad,
+                  rot, a, b, h, off, dt, lim, exc, vel, acc, hq, hL, mx, margin, bad,
                   pc, pidx, punit, zp, Y, ref, ref_felt, rest, width,
                   f_a0, f_b0, f_s, f_first, f_last, f_prev):
     """One candidate's fitness stages over a whole trajectory in one compiled call, each stage
@@ -1412,7 +1421,7 @@ def _fitness_pass(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff,
     Its on-disk cache is dropped when one of the modules of the chunk kernels it calls
     (``_utilkernel.py``, ``_sosbank.py``, ``_judgekernel.py``) changes (:func:`njit_cached`).
     """
-    _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff, fw)
+    _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff, fw, rot)
     n = f.shape[0]
     off_on = off[0] != 0.0 or off[1] != 0.0 or off[2] != 0.0
     for k in range(n):
@@ -1424,7 +1433,9 @@ def _fitness_pass(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff,
         q[k, 0], q[k, 1], q[k, 2], q[k, 3], q[k, 4], q[k, 5] = x, y, zz, e0, e1, e2
         X[k, 0], X[k, 1], X[k, 2], X[k, 3], X[k, 4], X[k, 5] = (ff[k, 0], ff[k, 1], ff[k, 2],
                                                                 fw[k, 0], fw[k, 1], fw[k, 2])
-        r00, r10, r20, r01, r11, r21 = _rotation(e0, e1, e2)
+        # _rotation(e0, e1, e2), as the washout formed it
+        r00, r10, r20, r01, r11, r21 = rot[k, 0], rot[k, 1], rot[k, 2], rot[k, 3], rot[k, 4], \
+            rot[k, 5]
         for i in range(6):  # _lengths' operations, into the row (no view per sample)
             L[k, i] = _leg(a, b, i, x, y, zz - h, r00, r10, r20, r01, r11, r21)
     nh = _util_update(q, L, hq, hL, 0, dt, lim, exc, vel, acc, mx, margin, bad, False)
@@ -1497,8 +1508,8 @@ class FitnessKernel:
         self.exc = np.array(P.excursion, dtype=np.float64)
         self.vel = np.array(P.velocity, dtype=np.float64)
         self.acc = np.array(P.acceleration, dtype=np.float64)
-        # pose, acceleration, rates, tilt, felt f and w, both (X), joint pose, legs
-        self._work = tuple(np.empty((n, k)) for k in (6, 3, 3, 2, 3, 3, 6, 6, 6))
+        # pose, acceleration, rates, tilt, felt f and w, both (X), joint pose, legs, rotation
+        self._work = tuple(np.empty((n, k)) for k in (6, 3, 3, 2, 3, 3, 6, 6, 6, 6))
         self._Y = np.empty((n, 6))
         _compiled()
 
