@@ -54,14 +54,18 @@ def number(value, name: str, *, positive: bool = False, nonneg: bool = False,
     "no limit"; ``maximum``: ``|value| <= maximum`` unless infinite and allowed, ``why`` the
     reason given in the message, e.g. ``" (a gain above 10 ...)"``), or raise ``error`` naming
     it. NaN is never accepted."""
-    if isinstance(value, bool):
-        raise error(f"{name}: expected a number, got {show(value)}")
-    if isinstance(value, str | bytes):  # float("1e3") would accept text where TOML had quotes
-        raise error(f"{name}: expected a number, got the text {show(value)}")
-    try:
+    if isinstance(value, float):  # the common case (a float is neither a bool nor text)
         v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise error(f"{name}: expected a number, got {show(value)}") from None
+    else:
+        if isinstance(value, bool):
+            raise error(f"{name}: expected a number, got {show(value)}")
+        # float("1e3") would accept text where TOML had quotes
+        if isinstance(value, str | bytes):
+            raise error(f"{name}: expected a number, got the text {show(value)}")
+        try:
+            v = float(value)
+        except (TypeError, ValueError, OverflowError):
+            raise error(f"{name}: expected a number, got {show(value)}") from None
     if math.isnan(v) or (math.isinf(v) and not allow_inf):
         raise error(f"{name}: expected a finite number, got {show(value)}")
     if positive and not v > 0.0:

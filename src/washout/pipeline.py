@@ -55,6 +55,7 @@ from washout.platform import (
     limit_pose,
 )
 from washout.platform.kinematics import time_derivatives
+from washout.platform.limits import kernel_constraint_values
 from washout.trajectory import Trajectory
 
 #: The stage order (see the module docstring); :meth:`Run.feed` and :meth:`Stream.step` follow it.
@@ -603,11 +604,7 @@ def _evaluate_fused(params, ref: Reference, platform, weights, k) -> Outcome:
     dt = ref.trajectory.dt
     terms = _FitnessTerms(dt, ref.rest, ref.thresholds)
     _load_judge_state(st, None, terms)
-    util = UtilisationAccumulator(platform, dt, counts=False)
-    util._k_hist, util._k_nh, util._k_mx = (u["hq"], u["hL"]), u["nh"], u["mx"]
-    util._k_margin, util._k_bad = u["margin"], u["bad"]
-    util.n_samples = st["n"]
-    st4, st5 = util.constraint_values()
+    st4, st5 = kernel_constraint_values(platform, u["mx"], u["margin"])
     return Outcome(terms=terms.terms(weights), constraints=np.array([float(st4), float(st5)]))
 
 

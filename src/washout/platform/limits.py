@@ -315,11 +315,32 @@ class UtilisationAccumulator:
         these maxima: ``st4 = max(max_k excursion_k - 1, -min_stroke_margin / half-stroke)``,
         ``st5 = max over DOF and legs of the velocity and acceleration fractions - 1``."""
         f = self.fields()
-        half = 0.5 * (self.platform.leg_max - self.platform.leg_min)
-        st4 = np.maximum(f["excursion"].max(-1) - 1.0, -f["min_stroke_margin"] / half)
-        st5 = np.maximum.reduce([f[k].max(-1) for k in ("dof_velocity", "dof_acceleration",
-                                                          "leg_velocity", "leg_acceleration")])
-        return st4, st5 - 1.0
+        return constraint_values(self.platform, f["excursion"], f["min_stroke_margin"],
+                                 [f[k] for k in ("dof_velocity", "dof_acceleration",
+                                                 "leg_velocity", "leg_acceleration")])
+
+
+def constraint_values(platform: StewartPlatform, excursion, min_stroke_margin, rates):
+    """S.t.4 and S.t.5 of :meth:`UtilisationAccumulator.constraint_values` from the fractions
+    of capacity ``excursion`` (..., 6), ``min_stroke_margin`` (...) and ``rates`` (the DOF
+    velocity and acceleration and leg velocity and acceleration fractions, each (..., 6))."""
+    half = 0.5 * (platform.leg_max - platform.leg_min)
+    st4 = np.maximum(excursion.max(-1) - 1.0, -min_stroke_margin / half)
+    st5 = np.maximum.reduce([r.max(-1) for r in rates])
+    return st4, st5 - 1.0
+
+
+def kernel_constraint_values(platform: StewartPlatform, mx, margin):
+    """:func:`constraint_values` from the compiled accumulator's maxima ``mx`` (6, 6) and
+    margin (1,) (:mod:`washout._utilkernel`), without building an accumulator: the fractions
+    :meth:`UtilisationAccumulator.fields` forms, the same operations."""
+    from washout import _utilkernel as k
+
+    P = platform
+    rates = [mx[k.QV] / np.asarray(P.velocity), mx[k.QA] / np.asarray(P.acceleration),
+             mx[k.LV] / P.leg_velocity_max, mx[k.LA] / P.leg_acceleration_max]
+    return constraint_values(P, mx[k.Q] / np.asarray(P.excursion), np.asarray(margin[0]),
+                             rates)
 
 
 # -- limiter --------------------------------------------------------------------------------
