@@ -18,34 +18,49 @@ def _metrics_chunk(ref, sim, pose, m_a0, m_b0, m_s, m_first, m_last, m_max, star
     """The metrics' sums of (ref, sim) over one chunk (m_s rows sa sb saa sbb sab ise_sum sq;
     m_first, m_last the first and last squared error; m_max rows max|err| max|pose|);
     ``started`` False: the chunk's first sample is the first ever (it sets the shifts and
-    m_first)."""
-    for k in range(ref.shape[0]):
-        first = k == 0 and not started
-        for j in range(6):
+    m_first).
+
+    One column at a time, its sums in local variables: each sum still adds its samples in
+    order, so the same numbers as a sample-by-sample pass, without a load and a store of the
+    sums' arrays per addition."""
+    n = ref.shape[0]
+    for j in range(6):
+        a0, b0 = m_a0[j], m_b0[j]
+        s0, s1, s2, s3, s4 = m_s[0, j], m_s[1, j], m_s[2, j], m_s[3, j], m_s[4, j]
+        s5, s6 = m_s[5, j], m_s[6, j]
+        e_first, e_last = m_first[j], m_last[j]
+        mx_e, mx_p = m_max[0, j], m_max[1, j]
+        for k in range(n):
             r = ref[k, j]
             s = sim[k, j]
             p = pose[k, j]
+            first = k == 0 and not started
             if first:
-                m_a0[j] = r
-                m_b0[j] = s
-            da = r - m_a0[j]
-            db = s - m_b0[j]
-            m_s[0, j] += da
-            m_s[1, j] += db
-            m_s[2, j] += da * da
-            m_s[3, j] += db * db
-            m_s[4, j] += da * db
+                a0 = r
+                b0 = s
+            da = r - a0
+            db = s - b0
+            s0 += da
+            s1 += db
+            s2 += da * da
+            s3 += db * db
+            s4 += da * db
             e = s - r
             e2 = e * e
             if first:
-                m_first[j] = e2
-            m_s[5, j] += e2
-            m_s[6, j] += e2
-            m_last[j] = e2
-            if abs(e) > m_max[0, j]:
-                m_max[0, j] = abs(e)
-            if abs(p) > m_max[1, j]:
-                m_max[1, j] = abs(p)
+                e_first = e2
+            s5 += e2
+            s6 += e2
+            e_last = e2
+            if abs(e) > mx_e:
+                mx_e = abs(e)
+            if abs(p) > mx_p:
+                mx_p = abs(p)
+        m_a0[j], m_b0[j] = a0, b0
+        m_s[0, j], m_s[1, j], m_s[2, j], m_s[3, j], m_s[4, j] = s0, s1, s2, s3, s4
+        m_s[5, j], m_s[6, j] = s5, s6
+        m_first[j], m_last[j] = e_first, e_last
+        m_max[0, j], m_max[1, j] = mx_e, mx_p
 
 
 def _fitness_chunk(ref, ref_felt, simc, pose, rest, width, dt,
@@ -55,41 +70,60 @@ def _fitness_chunk(ref, ref_felt, simc, pose, rest, width, dt,
     trapezoid; f_prev the previous error): the one body of :func:`_judge` and of the fused
     fitness kernel (:mod:`washout.kernels`). ``has_prev`` 0: the chunk's first sample is the
     first ever (it sets the shifts and the first trapezoid samples). Returns the new
-    ``has_prev``."""
-    for k in range(ref.shape[0]):
-        for j in range(6):
+    ``has_prev``.
+
+    One column at a time, as :func:`_metrics_chunk` (each sum adds its samples in order)."""
+    n = ref.shape[0]
+    for j in range(6):
+        a0, b0 = f_a0[j], f_b0[j]
+        s0, s1, s2, s3, s4 = f_s[0, j], f_s[1, j], f_s[2, j], f_s[3, j], f_s[4, j]
+        s5, s6, s7 = f_s[5, j], f_s[6, j], f_s[7, j]
+        first0, first1, first2 = f_first[0, j], f_first[1, j], f_first[2, j]
+        last0, last1, last2 = f_last[0, j], f_last[1, j], f_last[2, j]
+        prev = f_prev[j]
+        rj = rest[j]
+        w = width[j]
+        hp = has_prev
+        for k in range(n):
             r = ref[k, j]
             sc = simc[k, j]
             p = pose[k, j]
-            if has_prev == 0:
-                f_a0[j] = r
-                f_b0[j] = sc
-            fa = r - f_a0[j]
-            fb = sc - f_b0[j]
-            f_s[0, j] += fa
-            f_s[1, j] += fb
-            f_s[2, j] += fa * fa
-            f_s[3, j] += fb * fb
-            f_s[4, j] += fa * fb
-            x = sc - rest[j]
-            w = width[j]
+            if hp == 0:
+                a0 = r
+                b0 = sc
+            fa = r - a0
+            fb = sc - b0
+            s0 += fa
+            s1 += fb
+            s2 += fa * fa
+            s3 += fb * fb
+            s4 += fa * fb
+            x = sc - rj
             err = ref_felt[k, j] - (x - min(max(x, -w), w))
-            f_s[5, j] += err * err
-            f_last[0, j] = err * err
-            if has_prev == 0:
-                f_first[0, j] = err * err
-                f_first[2, j] = p * p
+            s5 += err * err
+            last0 = err * err
+            if hp == 0:
+                first0 = err * err
+                first2 = p * p
             else:
-                d = (err - f_prev[j]) / dt
-                f_s[6, j] += d * d
-                if has_prev == 1:
-                    f_first[1, j] = d * d
-                f_last[1, j] = d * d
-            f_prev[j] = err
-            f_s[7, j] += p * p
-            f_last[2, j] = p * p
-        has_prev = 2 if has_prev >= 1 else 1
-    return has_prev
+                d = (err - prev) / dt
+                s6 += d * d
+                if hp == 1:
+                    first1 = d * d
+                last1 = d * d
+            prev = err
+            s7 += p * p
+            last2 = p * p
+            hp = 2 if hp >= 1 else 1
+        f_a0[j], f_b0[j] = a0, b0
+        f_s[0, j], f_s[1, j], f_s[2, j], f_s[3, j], f_s[4, j] = s0, s1, s2, s3, s4
+        f_s[5, j], f_s[6, j], f_s[7, j] = s5, s6, s7
+        f_first[0, j], f_first[1, j], f_first[2, j] = first0, first1, first2
+        f_last[0, j], f_last[1, j], f_last[2, j] = last0, last1, last2
+        f_prev[j] = prev
+    if n == 0:
+        return has_prev
+    return 2 if has_prev >= 1 or n >= 2 else 1
 
 
 def _judge(ref, ref_felt, simc, sim, pose, rest, width, dt,
