@@ -161,3 +161,25 @@ def test_kernels_set_up_from_several_threads_at_once():
                        timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split()[0] == "0", r.stdout
+
+
+@pytest.mark.parametrize("jit", [False, True])
+def test_chunk_kernel_equals_the_steps_bit_for_bit(jit):
+    """track_chunk runs the DOF stage, the IK and limiter and the actuator stage as three
+    passes over blocks of rows: the same operations as track() sample by sample, so the same
+    outputs and state, wherever the chunks and blocks begin (the limiter and every stage
+    acting on part of the rows)."""
+    n = 1300
+    Q = 0.02 * np.sin(2 * np.pi * 0.5 * DT * np.arange(n)[:, None] + np.arange(6))
+    Q[600:640, :3] += 0.6  # beyond the excursions and the stroke: the limiter acts
+    ref = MotionEnvelope(RESEARCH, DT, jit=jit)
+    outs = [ref.track(q) for q in Q]
+    env = MotionEnvelope(RESEARCH, DT, jit=jit)
+    got = [env.track_chunk(Q[a:b]) for a, b in ((0, 1), (1, 300), (300, 301), (301, 1300))]
+    pose, legs, flag = (np.concatenate([g[i] for g in got]) for i in range(3))
+    np.testing.assert_array_equal(legs, [o.legs for o in outs])
+    np.testing.assert_array_equal(pose, [o.pose for o in outs])
+    np.testing.assert_array_equal(flag, [o.limited for o in outs])
+    np.testing.assert_array_equal(env._st, ref._st)
+    assert env.n_limited == ref.n_limited
+    assert 0 < flag.sum() < n and flag[600:640].all()

@@ -331,10 +331,10 @@ def _chunk_kernel(st, T, n0, vel, acc, ds, exc, a, b, h, glo, ghi, vL, aL, lo, h
                 if abs(st[_L, i] - Lt) > tol:
                     legdev = True
             out_flag[s0 + j] = db[j] != 0 or legdev
-    if n > n0:  # the state rows a step leaves: the last pose and its legs
+    if n > n0:  # the rows a step leaves: the last pose, and the legs of the last q
         for k in range(6):
             st[_POSE, k] = out_pose[n - 1, k]
-            st[_SCR, k] = Lb[(n - 1 - n0) % _BLOCK, k]
+        _lengths_into(qb, (n - 1 - n0) % _BLOCK, 1.0, a, b, h, st, _SCR)
     return n
 
 
