@@ -171,7 +171,7 @@ def test_chunk_kernel_equals_the_steps_bit_for_bit(jit):
     acting on part of the rows)."""
     n = 1300
     Q = 0.02 * np.sin(2 * np.pi * 0.5 * DT * np.arange(n)[:, None] + np.arange(6))
-    Q[600:640, :3] += 0.6  # beyond the excursions and the stroke: the limiter acts
+    Q[600:900] += 0.6  # toward a corner beyond the excursions: the limiter acts there
     ref = MotionEnvelope(RESEARCH, DT, jit=jit)
     outs = [ref.track(q) for q in Q]
     env = MotionEnvelope(RESEARCH, DT, jit=jit)
@@ -182,4 +182,4 @@ def test_chunk_kernel_equals_the_steps_bit_for_bit(jit):
     np.testing.assert_array_equal(flag, [o.limited for o in outs])
     np.testing.assert_array_equal(env._st, ref._st)
     assert env.n_limited == ref.n_limited
-    assert 0 < flag.sum() < n and flag[600:640].all()
+    assert 0 < flag.sum() < n and flag[600:900].all()
