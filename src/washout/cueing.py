@@ -479,6 +479,13 @@ class WashoutBatch:
         lim = np.asarray(p.force_limit)
         return np.ascontiguousarray(np.clip(fs, -lim, lim).T)
 
+    def rotation(self, n: int):
+        """The entries ``R00 R10 R20 R01 R11 R21`` of the rotation of each pose of the last
+        chunk of ``n`` samples (n, 6), as the compiled pass formed them; None on the other
+        paths."""
+        r = None if self._fused is None else getattr(self._fused, "rotation", None)
+        return r if r is not None and r.shape[0] == n else None
+
     def run(self, t, specific_force, vehicle_rates) -> CueingResult:
         """The platform motion for one chunk: time (n,), vehicle specific force (n, 3) and the
         vehicle's Euler-angle rates (n, 3) (:func:`vehicle_euler_rates`).

@@ -690,8 +690,9 @@ class PlatformStage(NamedTuple):
 
 
 @_jit
-def _platform_stage(a, b, h, exc, lo, hi, off, pose, grid, tol, ftol, max_iter):
+def _platform_stage(a, b, h, exc, lo, hi, off, pose, grid, tol, ftol, max_iter, rot):
     n = pose.shape[0]
+    known_rot = rot.shape[0] == n
     head = np.empty((n, 6))
     joint = np.empty((n, 6))
     legs = np.empty((n, 6))
@@ -708,7 +709,11 @@ def _platform_stage(a, b, h, exc, lo, hi, off, pose, grid, tol, ftol, max_iter):
             x, y, z = _rotate_offset(q[3], q[4], q[5], off[0], off[1], off[2])
             q[0], q[1], q[2] = q[0] + off[0] - x, q[1] + off[1] - y, q[2] + off[2] - z
         # _lengths' operations into the row (a row view per sample costs more than the IK)
-        r00, r10, r20, r01, r11, r21 = _rotation(q[3], q[4], q[5])
+        if known_rot:  # _rotation(q[3], q[4], q[5]), as the washout formed it
+            r00, r10, r20 = rot[k, 0], rot[k, 1], rot[k, 2]
+            r01, r11, r21 = rot[k, 3], rot[k, 4], rot[k, 5]
+        else:
+            r00, r10, r20, r01, r11, r21 = _rotation(q[3], q[4], q[5])
         for i in range(6):
             legs_cmd[k, i] = _leg(a, b, i, q[0], q[1], q[2] - h, r00, r10, r20, r01, r11, r21)
         inside = True  # within every excursion and the limited stroke: _scale would give 1
@@ -741,8 +746,8 @@ def _platform_stage(a, b, h, exc, lo, hi, off, pose, grid, tol, ftol, max_iter):
 
 
 def platform_stage(base_joints, platform_joints, neutral_height: float, excursion, lo: float,
-                   hi: float, head_offset, pose, grid: int = 8, tol: float = 1e-10
-                   ) -> PlatformStage:
+                   hi: float, head_offset, pose, grid: int = 8, tol: float = 1e-10,
+                   rotation=None) -> PlatformStage:
     """Head poses (N, 6) through the platform in one pass: joint-plane pose, safety limiter,
     inverse kinematics, back to the head.
 
@@ -750,19 +755,27 @@ def platform_stage(base_joints, platform_joints, neutral_height: float, excursio
     ``head_pose`` of :mod:`washout.platform` (and to what
     :class:`~washout.realtime.MotionPipeline` does per sample), plus the leg lengths of the
     commanded pose, which the chain gets from ``leg_lengths(joint_pose(pose))``. A pose inside
-    every limit costs one IK. Arguments as :func:`limit_pose`, with ``head_offset`` (3,).
+    every limit costs one IK. Arguments as :func:`limit_pose`, with ``head_offset`` (3,);
+    ``rotation`` (N, 6), optional: the entries of :func:`_rotation` of each pose's angles
+    (:attr:`CueingKernel.rotation`), which the IK then takes instead of forming them.
     """
     from washout.platform.limits import _FTOL, _MAX_ITER
 
     q = _array(pose, "pose", 6)
     if not np.all(np.isfinite(q)):
         raise TrajectoryError("pose: expected finite numbers, got NaN or inf")
+    if rotation is None:
+        rot = np.empty((0, 6))
+    else:
+        rot = _array(rotation, "rotation", 6)
+        if rot.shape[0] != q.shape[0]:
+            raise TrajectoryError(f"rotation: expected {q.shape[0]} rows, got {rot.shape[0]}")
     _compiled()
     return PlatformStage(*_platform_stage(
         _joints(base_joints, "base joints"), _joints(platform_joints, "platform joints"),
         float(neutral_height), _vector(excursion, "excursion", 6), float(lo), float(hi),
         _vector(head_offset, "head_offset", 3), q, int(grid), float(tol), float(_FTOL),
-        int(_MAX_ITER)))
+        int(_MAX_ITER), rot))
 
 
 # -- the fused streaming step: guard, washout, limiter, IK ---------------------------------------
@@ -1177,9 +1190,10 @@ assert _S_TILT + _C_EXTRA == _S_LAST  # the step's state holds the body's tilt s
 
 
 @_jit
-def _cueing_run(pf, idx, coef, fz, f, vr, z, ts):
+def _cueing_run(pf, idx, coef, fz, f, vr, z, ts, rot):
     """:func:`washout.cueing.run` over samples ``f``, ``vr`` (vehicle Euler rates), from
-    filter states ``z`` (S, 2) and tilt state ``ts`` (3,), both updated in place."""
+    filter states ``z`` (S, 2) and tilt state ``ts`` (3,), both updated in place; ``rot`` as
+    :func:`_cueing_into`'s."""
     n = f.shape[0]
     pose = np.empty((n, 6))
     accel = np.empty((n, 3))
@@ -1188,7 +1202,7 @@ def _cueing_run(pf, idx, coef, fz, f, vr, z, ts):
     felt_f = np.empty((n, 3))
     felt_w = np.empty((n, 3))
     _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt_f, felt_w,
-                 np.empty((0, 6)))
+                 rot)
     return pose, accel, rates, tilt, felt_f, felt_w
 
 
@@ -1381,7 +1395,11 @@ class CueingKernel:
         z = st[:2 * self.n_sections].reshape(self.n_sections, 2)
         ts = st[2 * self.n_sections:]
         _compiled()
-        out = _cueing_run(self._pf, self._idx, self._coef, self._fz, f, vr, z, ts)
+        #: the rotation entries of the last run's poses (N, 6): ``_rotation``'s of each pose's
+        #: angles, which the platform stage's IK takes instead of forming them again
+        self.rotation = np.empty((f.shape[0], 6))
+        out = _cueing_run(self._pf, self._idx, self._coef, self._fz, f, vr, z, ts,
+                          self.rotation)
         return CueingArrays(*out), st
 
 

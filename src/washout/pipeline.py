@@ -480,9 +480,10 @@ class Run:
             frame.joint = self._joint(pose)
             if self._limit and self._pa is not None and hasattr(self._k, "platform_stage"):
                 pa = self._pa  # the four stages in one compiled pass
+                rot = None if self._family else self._cue.rotation(pose.shape[0])
                 ps = self._k.platform_stage(pa.base_joints, pa.platform_joints,
                                             pa.neutral_height, pa.excursion, pa.lo, pa.hi,
-                                            pa.head_offset, pose)
+                                            pa.head_offset, pose, rotation=rot)
                 self._util_cmd.update(frame.joint, ps.legs_commanded)
                 frame.limited, frame.acted, frame.scale, frame.legs = (ps.joint, ps.acted,
                                                                        ps.scale, ps.legs)
