@@ -594,3 +594,23 @@ def test_check_pose():
     with pytest.raises(UnreachablePoseError) as e:
         check_pose(P, [0.25, 0.25, 0, 0, 0, 0])
     assert "leg_max" in _one_line(e) or "leg_min" in str(e.value)
+
+
+def test_utilisation_kernel_thresholds_give_the_divisions_outcomes():
+    """The compiled utilisation counts compare x >= _above(limit, d) instead of x / d > limit:
+    the same outcome for every x next to the boundary (and for 0, inf, NaN, inf limits)."""
+    from washout import _utilkernel as U
+
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        lim = float(rng.choice([rng.uniform(0, 10), 10 ** rng.uniform(-5, 5), 0.0, np.inf]))
+        d = float(rng.choice([0.001, 0.01, 1 / 300, 1e-6, 1 / 3600]))
+        c = U._above(lim, d)
+        x = lim * d if np.isfinite(lim) else 1.0
+        xs = [x, 0.0, -0.0, np.inf, np.nan]
+        up = down = x
+        for _ in range(4):
+            up, down = np.nextafter(up, np.inf), np.nextafter(down, -np.inf)
+            xs += [up, down]
+        for v in xs:
+            assert (v / d > lim) == (v >= c), (lim, d, v, c)

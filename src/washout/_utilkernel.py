@@ -20,6 +20,20 @@ _KERNEL = None
 DEV, LV, LA, Q, QV, QA = range(6)
 
 
+def _above(limit, d):
+    """The smallest float ``c`` with ``c / d > limit`` (d > 0): division by ``d`` rounds
+    monotonically, so ``x / d > limit`` holds exactly when ``x >= c`` (NaN: for no x, also
+    when ``limit`` is inf or NaN). The counts compare with it instead of dividing."""
+    if not limit < np.inf:
+        return np.nan
+    c = limit * d
+    while c / d > limit:
+        c = np.nextafter(c, -np.inf)
+    while not c / d > limit:
+        c = np.nextafter(c, np.inf)
+    return c
+
+
 def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
     """q, L (n, 6); hq, hL (2, 6) the last two samples of the history (nh of them valid);
     lim = [leg_min, leg_max, leg_mid, leg_vmax, leg_amax]; mx (6, 6) maxima, margin (1,),
@@ -35,7 +49,9 @@ def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
     dt2 = dt * dt
     # per-sample violation flags, or-ed over the columns: 1 stroke or leg speed, 2 DOF rate
     flag = np.zeros(n if counts else 0, dtype=np.uint8)
-    lo, hi, mid, lv, la = lim[0], lim[1], lim[2], lim[3], lim[4]
+    lo, hi, mid = lim[0], lim[1], lim[2]
+    # the counts' tests dl / dt > leg_vmax and so on, as comparisons (the same outcomes)
+    lv, la = _above(lim[3], dt), _above(lim[4], dt2)
     mg = margin[0]
     for j in range(6):
         # the leg: stroke deviation and margin, raw first and second differences
@@ -63,7 +79,7 @@ def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
             if ddl > r1:
                 r1 = ddl
             if counts:
-                if m < 0 or dl / dt > lv or ddl / dt2 > la:
+                if m < 0 or dl >= lv or ddl >= la:
                     flag[k] |= 1
             p0 = p1
             p1 = x
@@ -73,7 +89,8 @@ def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
         r2 = 0.0
         r3 = 0.0
         p0, p1 = hq[0, j], hq[1, j]
-        e, v, a = exc[j], vel[j], acc[j]
+        e = exc[j]
+        v, a = (_above(vel[j], dt), _above(acc[j], dt2)) if counts else (0.0, 0.0)
         for k in range(n):
             y = q[k, j]
             ay = abs(y)
@@ -93,14 +110,14 @@ def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
             if counts:
                 if ay > e:
                     flag[k] |= 1
-                if dy / dt > v or ddy / dt2 > a:
+                if dy >= v or ddy >= a:
                     flag[k] |= 2
             p0 = p1
             p1 = y
         mx[Q, j] = aq
         # the largest raw differences of this chunk, divided by dt (dt^2) once: the same
         # maxima as dividing every sample (rounding is monotonic), without 24 divisions a
-        # sample; the counts, which compare every sample with its limit, still divide
+        # sample
         for row, r, scale in ((LV, r0, dt), (LA, r1, dt2), (QV, r2, dt), (QA, r3, dt2)):
             w = r / scale
             if w > mx[row, j]:
@@ -130,6 +147,8 @@ def jitted():
     if _KERNEL is None:
         from numba import njit
 
+        global _above
+        _above = njit(cache=True, inline="always")(_above)
         _KERNEL = njit(cache=True)(_update)
     return _KERNEL
 
