@@ -106,11 +106,25 @@ LOCK = threading.RLock()
 _PURE: dict = {}
 
 
+#: Kernels that numba inlines into their callers (``inline="always"``, at numba's IR level).
+_INLINE: set = set()
+
+
 def _jit(fn):
     """Mark ``fn`` as a kernel: :func:`_compiled` replaces it by ``numba.njit(cache=True)(fn)``."""
     _JITTED.append(fn.__name__)
     _PURE[fn.__name__] = fn
     return fn
+
+
+def _jit_inline(fn):
+    """:func:`_jit`, and inlined into every compiled caller: numba compiles each function into
+    a module of its own and links them after optimising, so a small helper with array
+    arguments and a loop (a filter section's step) stays a call, arrays passed field by field,
+    on every sample; inlined, its loads and stores join the caller's. The same operations
+    (no fast-math, no contraction), so the same numbers."""
+    _INLINE.add(fn.__name__)
+    return _jit(fn)
 
 
 def _compiled() -> None:
@@ -130,9 +144,9 @@ def _compiled() -> None:
             _wrap_all()
 
 
-def njit_cached(fn, depends=()):
-    """``numba.njit(cache=True)(fn)``, whose on-disk cache is dropped when the source of a
-    module in ``depends`` changes.
+def njit_cached(fn, depends=(), **options):
+    """``numba.njit(cache=True, **options)(fn)``, whose on-disk cache is dropped when the
+    source of a module in ``depends`` changes.
 
     numba keys a function's cache on its own file only: a kernel that calls compiled functions
     of another module (and so has their machine code inlined into its own) would go on loading
@@ -146,7 +160,7 @@ def njit_cached(fn, depends=()):
 
     from numba import njit
 
-    disp = njit(cache=True)(fn)
+    disp = njit(cache=True, **options)(fn)
     if not depends:
         return disp
     h = hashlib.sha256()
@@ -186,8 +200,12 @@ def _wrap_all() -> None:
     _judgekernel.jitted()
     g["_fitness_chunk"] = _judgekernel._fitness_chunk
     for name in _JITTED:
-        g[name] = (njit_cached(g[name], (_judgekernel, _sosbank, _utilkernel))
-                   if name == "_fitness_pass" else njit(cache=True)(g[name]))
+        if name == "_fitness_pass":
+            g[name] = njit_cached(g[name], (_judgekernel, _sosbank, _utilkernel))
+        elif name in _INLINE:
+            g[name] = njit(cache=True, inline="always")(g[name])
+        else:
+            g[name] = njit(cache=True)(g[name])
     _READY = True
 
 
@@ -258,7 +276,7 @@ def vehicle_euler_rates(w, dt: float, euler0=(0.0, 0.0, 0.0), *, return_attitude
 
 # -- rate limiter ------------------------------------------------------------------------------
 
-@_jit
+@_jit_inline
 def _limit_step(p, u, c, m, q):
     """One sample of the tilt limiter: from angle ``p`` and last step ``u`` (the change of the
     angle over the last sample) toward the command ``c``; returns ``(angle, step)``.
@@ -479,7 +497,7 @@ def _leg(a, b, i, x, y, z, r00, r10, r20, r01, r11, r21):
     return math.sqrt(lx * lx + ly * ly + lz * lz)
 
 
-@_jit
+@_jit_inline
 def _lengths(a, b, h, q0, q1, q2, q3, q4, q5, s, out):
     """Leg lengths of the pose ``s * q`` into ``out`` (6,): the operations of
     :meth:`washout.platform.PoseLimiter._lengths`."""
@@ -489,7 +507,7 @@ def _lengths(a, b, h, q0, q1, q2, q3, q4, q5, s, out):
         out[i] = _leg(a, b, i, x, y, z, r00, r10, r20, r01, r11, r21)
 
 
-@_jit
+@_jit_inline
 def _gap(a, b, h, lo, hi, q, s, buf):
     _lengths(a, b, h, q[0], q[1], q[2], q[3], q[4], q[5], s, buf)
     mn = buf[0]
@@ -672,8 +690,9 @@ class PlatformStage(NamedTuple):
 
 
 @_jit
-def _platform_stage(a, b, h, exc, lo, hi, off, pose, grid, tol, ftol, max_iter):
+def _platform_stage(a, b, h, exc, lo, hi, off, pose, grid, tol, ftol, max_iter, rot):
     n = pose.shape[0]
+    known_rot = rot.shape[0] == n
     head = np.empty((n, 6))
     joint = np.empty((n, 6))
     legs = np.empty((n, 6))
@@ -690,7 +709,11 @@ def _platform_stage(a, b, h, exc, lo, hi, off, pose, grid, tol, ftol, max_iter):
             x, y, z = _rotate_offset(q[3], q[4], q[5], off[0], off[1], off[2])
             q[0], q[1], q[2] = q[0] + off[0] - x, q[1] + off[1] - y, q[2] + off[2] - z
         # _lengths' operations into the row (a row view per sample costs more than the IK)
-        r00, r10, r20, r01, r11, r21 = _rotation(q[3], q[4], q[5])
+        if known_rot:  # _rotation(q[3], q[4], q[5]), as the washout formed it
+            r00, r10, r20 = rot[k, 0], rot[k, 1], rot[k, 2]
+            r01, r11, r21 = rot[k, 3], rot[k, 4], rot[k, 5]
+        else:
+            r00, r10, r20, r01, r11, r21 = _rotation(q[3], q[4], q[5])
         for i in range(6):
             legs_cmd[k, i] = _leg(a, b, i, q[0], q[1], q[2] - h, r00, r10, r20, r01, r11, r21)
         inside = True  # within every excursion and the limited stroke: _scale would give 1
@@ -723,8 +746,8 @@ def _platform_stage(a, b, h, exc, lo, hi, off, pose, grid, tol, ftol, max_iter):
 
 
 def platform_stage(base_joints, platform_joints, neutral_height: float, excursion, lo: float,
-                   hi: float, head_offset, pose, grid: int = 8, tol: float = 1e-10
-                   ) -> PlatformStage:
+                   hi: float, head_offset, pose, grid: int = 8, tol: float = 1e-10,
+                   rotation=None) -> PlatformStage:
     """Head poses (N, 6) through the platform in one pass: joint-plane pose, safety limiter,
     inverse kinematics, back to the head.
 
@@ -732,19 +755,27 @@ def platform_stage(base_joints, platform_joints, neutral_height: float, excursio
     ``head_pose`` of :mod:`washout.platform` (and to what
     :class:`~washout.realtime.MotionPipeline` does per sample), plus the leg lengths of the
     commanded pose, which the chain gets from ``leg_lengths(joint_pose(pose))``. A pose inside
-    every limit costs one IK. Arguments as :func:`limit_pose`, with ``head_offset`` (3,).
+    every limit costs one IK. Arguments as :func:`limit_pose`, with ``head_offset`` (3,);
+    ``rotation`` (N, 6), optional: the entries of :func:`_rotation` of each pose's angles
+    (:attr:`CueingKernel.rotation`), which the IK then takes instead of forming them.
     """
     from washout.platform.limits import _FTOL, _MAX_ITER
 
     q = _array(pose, "pose", 6)
     if not np.all(np.isfinite(q)):
         raise TrajectoryError("pose: expected finite numbers, got NaN or inf")
+    if rotation is None:
+        rot = np.empty((0, 6))
+    else:
+        rot = _array(rotation, "rotation", 6)
+        if rot.shape[0] != q.shape[0]:
+            raise TrajectoryError(f"rotation: expected {q.shape[0]} rows, got {rot.shape[0]}")
     _compiled()
     return PlatformStage(*_platform_stage(
         _joints(base_joints, "base joints"), _joints(platform_joints, "platform joints"),
         float(neutral_height), _vector(excursion, "excursion", 6), float(lo), float(hi),
         _vector(head_offset, "head_offset", 3), q, int(grid), float(tol), float(_FTOL),
-        int(_MAX_ITER)))
+        int(_MAX_ITER), rot))
 
 
 # -- the fused streaming step: guard, washout, limiter, IK ---------------------------------------
@@ -779,7 +810,7 @@ _P_OFFSET, _P_EXC, _P_G, _P_TILT_DSTEP, _P_SIZE = 28, 31, 37, 38, 39
 _S_ATT, _S_TILT, _S_LAST, _S_BAD, _S_NBAD, _S_NLIM, _S_SIZE = 0, 3, 8, 14, 15, 16, 17
 
 
-@_jit
+@_jit_inline
 def _sos_step(coef, z, i0, i1, x):
     """One sample through sections ``i0:i1``: scipy's sosfilt arithmetic (FilterStepper)."""
     for i in range(int(i0), int(i1)):
@@ -790,7 +821,7 @@ def _sos_step(coef, z, i0, i1, x):
     return x
 
 
-@_jit
+@_jit_inline
 def _sos_start(coef, z, i0, i1, x0):
     """Sections ``i0:i1`` at the steady state of input ``x0`` (DiscreteFilter.initial_state)."""
     for i in range(int(i0), int(i1)):
@@ -839,7 +870,7 @@ def _pipeline_step(pf, idx, coef, z, fz, a, b, st, out, scr, f0, f1, f2, w0, w1,
                  st[_S_TILT:_S_TILT + _C_EXTRA], out[12:18].reshape((1, 6)),
                  out[26:29].reshape((1, 3)), out[29:32].reshape((1, 3)),
                  scr[6:8].reshape((1, 2)), out[18:21].reshape((1, 3)),
-                 out[21:24].reshape((1, 3)))
+                 out[21:24].reshape((1, 3)), out[0:0].reshape((0, 6)))
     p0, p1, p2, e0, e1, e2 = out[12], out[13], out[14], out[15], out[16], out[17]
 
     # -- head pose -> joint-plane pose, limiter (PoseLimiter.step), IK, back to the head
@@ -1159,9 +1190,10 @@ assert _S_TILT + _C_EXTRA == _S_LAST  # the step's state holds the body's tilt s
 
 
 @_jit
-def _cueing_run(pf, idx, coef, fz, f, vr, z, ts):
+def _cueing_run(pf, idx, coef, fz, f, vr, z, ts, rot):
     """:func:`washout.cueing.run` over samples ``f``, ``vr`` (vehicle Euler rates), from
-    filter states ``z`` (S, 2) and tilt state ``ts`` (3,), both updated in place."""
+    filter states ``z`` (S, 2) and tilt state ``ts`` (3,), both updated in place; ``rot`` as
+    :func:`_cueing_into`'s."""
     n = f.shape[0]
     pose = np.empty((n, 6))
     accel = np.empty((n, 3))
@@ -1169,14 +1201,20 @@ def _cueing_run(pf, idx, coef, fz, f, vr, z, ts):
     tilt = np.empty((n, 2))
     felt_f = np.empty((n, 3))
     felt_w = np.empty((n, 3))
-    _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt_f, felt_w)
+    _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt_f, felt_w,
+                 rot)
     return pose, accel, rates, tilt, felt_f, felt_w
 
 
 @_jit
-def _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt_f, felt_w):
+def _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt_f, felt_w,
+                 rot):
     """The washout's one per-sample body (the batch kernels and the streaming step run it):
-    samples ``f``, ``vr`` into the output arrays, states ``z``, ``ts`` updated in place."""
+    samples ``f``, ``vr`` into the output arrays, states ``z``, ``ts`` updated in place.
+    ``rot`` (n, 6), unless it has no rows: the entries ``R00 R10 R20 R01 R11 R21`` of the
+    pose's rotation, the ones :func:`_rotation` gives and the leg lengths need (the same
+    formulas, so the IK of the fused fitness pass need not evaluate them again)."""
+    keep_rot = rot.shape[0] != 0
     n = f.shape[0]
     G = pf[_P_G]
     dt = pf[_P_DT]
@@ -1238,6 +1276,9 @@ def _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, felt
         R00, R01, R02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
         R10, R11, R12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
         R20, R21, R22 = -sp, cp * sr, cp * cr
+        if keep_rot:
+            rot[k, 0], rot[k, 1], rot[k, 2] = R00, R10, R20
+            rot[k, 3], rot[k, 4], rot[k, 5] = R01, R11, R21
         u0, u1, u2 = s0, s1, s2 - G
         ai0 = R00 * u0 + R01 * u1 + R02 * u2
         ai1 = R10 * u0 + R11 * u1 + R12 * u2
@@ -1354,7 +1395,11 @@ class CueingKernel:
         z = st[:2 * self.n_sections].reshape(self.n_sections, 2)
         ts = st[2 * self.n_sections:]
         _compiled()
-        out = _cueing_run(self._pf, self._idx, self._coef, self._fz, f, vr, z, ts)
+        #: the rotation entries of the last run's poses (N, 6): ``_rotation``'s of each pose's
+        #: angles, which the platform stage's IK takes instead of forming them again
+        self.rotation = np.empty((f.shape[0], 6))
+        out = _cueing_run(self._pf, self._idx, self._coef, self._fz, f, vr, z, ts,
+                          self.rotation)
         return CueingArrays(*out), st
 
 
@@ -1374,7 +1419,7 @@ def run_cueing(params, trajectory, *, vehicle_rates=None):
 
 @_jit
 def _fitness_pass(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff, fw, X, q, L,
-                  a, b, h, off, dt, lim, exc, vel, acc, hq, hL, mx, margin, bad,
+                  rot, a, b, h, off, dt, lim, exc, vel, acc, hq, hL, mx, margin, bad,
                   pc, pidx, punit, zp, Y, ref, ref_felt, rest, width,
                   f_a0, f_b0, f_s, f_first, f_last, f_prev):
     """One candidate's fitness stages over a whole trajectory in one compiled call, each stage
@@ -1394,7 +1439,7 @@ def _fitness_pass(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff,
     Its on-disk cache is dropped when one of the modules of the chunk kernels it calls
     (``_utilkernel.py``, ``_sosbank.py``, ``_judgekernel.py``) changes (:func:`njit_cached`).
     """
-    _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff, fw)
+    _cueing_into(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff, fw, rot)
     n = f.shape[0]
     off_on = off[0] != 0.0 or off[1] != 0.0 or off[2] != 0.0
     for k in range(n):
@@ -1406,7 +1451,9 @@ def _fitness_pass(pf, idx, coef, fz, f, vr, z, ts, pose, accel, rates, tilt, ff,
         q[k, 0], q[k, 1], q[k, 2], q[k, 3], q[k, 4], q[k, 5] = x, y, zz, e0, e1, e2
         X[k, 0], X[k, 1], X[k, 2], X[k, 3], X[k, 4], X[k, 5] = (ff[k, 0], ff[k, 1], ff[k, 2],
                                                                 fw[k, 0], fw[k, 1], fw[k, 2])
-        r00, r10, r20, r01, r11, r21 = _rotation(e0, e1, e2)
+        # _rotation(e0, e1, e2), as the washout formed it
+        r00, r10, r20, r01, r11, r21 = rot[k, 0], rot[k, 1], rot[k, 2], rot[k, 3], rot[k, 4], \
+            rot[k, 5]
         for i in range(6):  # _lengths' operations, into the row (no view per sample)
             L[k, i] = _leg(a, b, i, x, y, zz - h, r00, r10, r20, r01, r11, r21)
     nh = _util_update(q, L, hq, hL, 0, dt, lim, exc, vel, acc, mx, margin, bad, False)
@@ -1479,8 +1526,8 @@ class FitnessKernel:
         self.exc = np.array(P.excursion, dtype=np.float64)
         self.vel = np.array(P.velocity, dtype=np.float64)
         self.acc = np.array(P.acceleration, dtype=np.float64)
-        # pose, acceleration, rates, tilt, felt f and w, both (X), joint pose, legs
-        self._work = tuple(np.empty((n, k)) for k in (6, 3, 3, 2, 3, 3, 6, 6, 6))
+        # pose, acceleration, rates, tilt, felt f and w, both (X), joint pose, legs, rotation
+        self._work = tuple(np.empty((n, k)) for k in (6, 3, 3, 2, 3, 3, 6, 6, 6, 6))
         self._Y = np.empty((n, 6))
         _compiled()
 
