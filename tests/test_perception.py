@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy import signal
+from scipy import linalg, signal
 
 from washout.conventions import G
 from washout.errors import ParameterError, TrajectoryError
@@ -111,6 +111,16 @@ def test_dc_gains():
 LSIM_TOL = {"otolith": {0.01: 1e-4, 0.001: 1e-6}, "canal": {0.01: 2e-3, 0.001: 2e-5}}
 
 
+def lsim_columns(systems, u, t):
+    """``signal.lsim`` of each continuous system (an ``lti`` argument tuple) on its column of
+    ``u``, in one call: the systems side by side (block-diagonal state space, each the
+    realisation lsim makes of it), so lsim's Python loop over the samples runs once."""
+    ss = [signal.lti(*s).to_ss() for s in systems]
+    A, B, C, D = (linalg.block_diag(*(getattr(s, m) for s in ss)) for m in "ABCD")
+    _, y, _ = signal.lsim((A, B, C, D), u, t)
+    return y.reshape(len(t), len(systems))
+
+
 @pytest.mark.parametrize("dt", [0.01, 0.001])
 def test_matches_lsim_of_continuous_models(dt):
     duration = 60.0 if dt >= 0.01 else 20.0  # lsim loops in Python: keep 1 kHz short
@@ -123,8 +133,9 @@ def test_matches_lsim_of_continuous_models(dt):
     for seed, kind in ((1, "random"), (None, "step")):
         u = np.stack([_smooth_random(t, seed + j) if seed else step for j in range(6)], axis=1)
         s = model.perceive(u[:, :3], u[:, 3:]).as_array()
-        for j, (b, a) in enumerate(systems):
-            _, yc, _ = signal.lsim((b, a), u[:, j], t)
+        yc_all = lsim_columns(systems, u, t)
+        for j in range(len(systems)):
+            yc = yc_all[:, j]
             err = np.abs(s[:, j] - yc).max() / np.abs(yc).max()
             organ = "otolith" if j < 3 else "canal"
             assert err < LSIM_TOL[organ][dt], (kind, j, err)
