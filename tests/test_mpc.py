@@ -178,7 +178,10 @@ def test_causal_decay_equals_preview_for_an_input_decaying_as_predicted():
 
 @pytest.fixture(scope="module")
 def braking_runs():
-    tr = scenario("braking")
+    # 8 s of the 15 s default (at rest from 5.5 s): the runs are exact prefixes of the full ones,
+    # and their tilt comes back at the threshold rate from 5.5 s on (measured at most 9e-6
+    # beyond it after 7 s, against the 0.01 allowed below)
+    tr = scenario("braking", duration=8.0)
     return tr, cueing.run(_params(mode="causal"), tr), cueing.run(_params(mode="preview"), tr)
 
 
