@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from lsimref import lsim_columns
 from scipy import signal
 
 from washout import cueing, pipeline
@@ -132,9 +133,9 @@ def test_translational_channel_matches_lsim_of_continuous_model():
     # position = s / ((s^2 + 2 z wn s + wn^2)(s + wb)) * a
     num = [1.0, 0.0]
     den = np.polymul([1, 2 * z * wn, wn**2], [1, wb])
-    _, x_ref, _ = signal.lsim((num, den), 0.7 * f[:, 0], tr.t)
-    # acceleration = s^3 / (...) * a
-    _, a_ref, _ = signal.lsim(([1, 0, 0, 0], den), 0.7 * f[:, 0], tr.t)
+    # acceleration = s^3 / (...) * a; both in one lsim call
+    x_ref, a_ref = lsim_columns([(num, den), ([1, 0, 0, 0], den)],
+                                np.repeat(0.7 * f[:, :1], 2, axis=1), tr.t).T
     assert np.max(np.abs(res.pose[:, 0] - x_ref)) < 1e-4 * np.max(np.abs(x_ref))
     assert np.max(np.abs(res.acceleration[:, 0] - a_ref)) < 1e-3 * np.max(np.abs(a_ref))
 

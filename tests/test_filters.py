@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy import linalg, signal
+from lsimref import lsim_columns
+from scipy import signal
 
 from washout.errors import ParameterError, TrajectoryError
 from washout.filters import ZPK, DiscreteFilter, FilterStepper, highpass, integrator, lowpass2
@@ -145,11 +146,8 @@ def _lsim_errors(h: ZPK, dt: float) -> dict[str, float]:
     out = {}
     f = DiscreteFilter.from_zpk(h, dt)
     inputs = {"step": step, "random": _smooth_random(t, 7)}
-    # both inputs in one lsim call, through two copies of the realisation lsim makes of the ZPK
-    # (block-diagonal state space): lsim's Python loop over the samples runs once
-    ss = signal.ZerosPolesGain(h.z, h.p, h.k).to_ss()
-    A, B, C, D = (linalg.block_diag(getattr(ss, m), getattr(ss, m)) for m in "ABCD")
-    _, ycs, _ = signal.lsim((A, B, C, D), np.stack(list(inputs.values()), axis=1), t)
+    # both inputs in one lsim call (two copies of the ZPK side by side)
+    ycs = lsim_columns([(h.z, h.p, h.k)] * 2, np.stack(list(inputs.values()), axis=1), t)
     for (name, u), yc in zip(inputs.items(), ycs.T, strict=True):
         yd, _ = f.run(u)
         out[name] = float(np.abs(yd - yc).max() / np.abs(yc).max())

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy import linalg, signal
+from lsimref import lsim_columns
 
 from washout.conventions import G
 from washout.errors import ParameterError, TrajectoryError
@@ -109,16 +109,6 @@ def test_dc_gains():
 #   otolith  100 Hz: 3.0e-5   1 kHz: 3.0e-7
 #   canal    100 Hz: 8.4e-4   1 kHz: 9.2e-6   (the step through the fast Ts = 0.1 s pole)
 LSIM_TOL = {"otolith": {0.01: 1e-4, 0.001: 1e-6}, "canal": {0.01: 2e-3, 0.001: 2e-5}}
-
-
-def lsim_columns(systems, u, t):
-    """``signal.lsim`` of each continuous system (an ``lti`` argument tuple) on its column of
-    ``u``, in one call: the systems side by side (block-diagonal state space, each the
-    realisation lsim makes of it), so lsim's Python loop over the samples runs once."""
-    ss = [signal.lti(*s).to_ss() for s in systems]
-    A, B, C, D = (linalg.block_diag(*(getattr(s, m) for s in ss)) for m in "ABCD")
-    _, y, _ = signal.lsim((A, B, C, D), u, t)
-    return y.reshape(len(t), len(systems))
 
 
 @pytest.mark.parametrize("dt", [0.01, 0.001])
