@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy import signal
+from lsimref import lsim_columns
 
 from washout.conventions import G
 from washout.errors import ParameterError, TrajectoryError
@@ -123,8 +123,9 @@ def test_matches_lsim_of_continuous_models(dt):
     for seed, kind in ((1, "random"), (None, "step")):
         u = np.stack([_smooth_random(t, seed + j) if seed else step for j in range(6)], axis=1)
         s = model.perceive(u[:, :3], u[:, 3:]).as_array()
-        for j, (b, a) in enumerate(systems):
-            _, yc, _ = signal.lsim((b, a), u[:, j], t)
+        yc_all = lsim_columns(systems, u, t)
+        for j in range(len(systems)):
+            yc = yc_all[:, j]
             err = np.abs(s[:, j] - yc).max() / np.abs(yc).max()
             organ = "otolith" if j < 3 else "canal"
             assert err < LSIM_TOL[organ][dt], (kind, j, err)
