@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from lsimref import lsim_columns
 from scipy import signal
 
 from washout.errors import ParameterError, TrajectoryError
@@ -144,9 +145,11 @@ def _lsim_errors(h: ZPK, dt: float) -> dict[str, float]:
     step[0] = 0.0  # a ramp over the first interval: the input both methods see (linear hold)
     out = {}
     f = DiscreteFilter.from_zpk(h, dt)
-    for name, u in (("step", step), ("random", _smooth_random(t, 7))):
+    inputs = {"step": step, "random": _smooth_random(t, 7)}
+    # both inputs in one lsim call (two copies of the ZPK side by side)
+    ycs = lsim_columns([(h.z, h.p, h.k)] * 2, np.stack(list(inputs.values()), axis=1), t)
+    for (name, u), yc in zip(inputs.items(), ycs.T, strict=True):
         yd, _ = f.run(u)
-        _, yc, _ = signal.lsim(signal.ZerosPolesGain(h.z, h.p, h.k), u, t)
         out[name] = float(np.abs(yd - yc).max() / np.abs(yc).max())
     return out
 

@@ -55,6 +55,7 @@ from washout.platform import (
     limit_pose,
 )
 from washout.platform.kinematics import time_derivatives
+from washout.platform.limits import kernel_constraint_values
 from washout.trajectory import Trajectory
 
 #: The stage order (see the module docstring); :meth:`Run.feed` and :meth:`Stream.step` follow it.
@@ -152,9 +153,25 @@ class _Perceiver:
 
     def run(self, f: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Perceived ``fx fy fz wx wy wz`` (n, 6) of specific force and body rates (n, 3)."""
-        x = np.empty((f.shape[0], 6))
-        x[:, :3], x[:, 3:] = f, w
+        return self._bank.run_columns(_columns(f, w))
+
+    def run_columns(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`run` of ``x`` (n, 6), the columns ``f`` then ``w``."""
         return self._bank.run_columns(x)
+
+
+def _columns(f: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``[f w]`` (n, 6) of two (n, 3) arrays. Float64 C-contiguous ones are copied row by row
+    as 24-byte items (numpy's copy of a 3-column block into a strided one is about 2.5x
+    slower: a short inner loop per row); the same numbers."""
+    x = np.empty((f.shape[0], 6))
+    if (f.dtype == w.dtype == np.float64 and f.ndim == w.ndim == 2 and f.shape[1] == 3
+            and f.shape == w.shape and f.flags.c_contiguous and w.flags.c_contiguous):
+        xv = x.view("V24")
+        xv[:, 0], xv[:, 1] = f.view("V24")[:, 0], w.view("V24")[:, 0]
+    else:
+        x[:, :3], x[:, 3:] = f, w
+    return x
 
 
 class VehicleSide:
@@ -233,6 +250,18 @@ class _LimitedMotion:
         self._acted = np.zeros(2, dtype=bool)
 
     def run(self, head, acted, acceleration, euler, euler_rates):
+        """The limited motion's acceleration, Euler angles and rates (n, 3) each."""
+        idx, a, e, v = self.run_rows(head, acted)
+        if idx.size == 0:
+            return acceleration, euler, euler_rates
+        acc, eul, rates = acceleration.copy(), euler.copy(), euler_rates.copy()
+        acc[idx], eul[idx], rates[idx] = a, e, v
+        return acc, eul, rates
+
+    def run_rows(self, head, acted):
+        """The rows ``idx`` of the chunk where the limited motion differs from the commanded
+        one, and its acceleration, Euler angles and rates there, (len(idx), 3) each (what
+        :meth:`run` puts into those rows; the other rows are the commanded motion's)."""
         prev = self._prev
         self._prev = (head if prev is None or head.shape[0] >= 2
                       else np.concatenate([prev, head]))[-2:]
@@ -242,7 +271,8 @@ class _LimitedMotion:
         idx = np.flatnonzero(need)
         self.rows = idx
         if idx.size == 0:
-            return acceleration, euler, euler_rates
+            z = np.empty((0, 3))
+            return idx, z, z, z
         # time_derivatives on the rows that need them (with their two samples before)
         hist = head if prev is None else np.concatenate([prev, head])
         m = 0 if prev is None else prev.shape[0]
@@ -258,11 +288,7 @@ class _LimitedMotion:
             # from the start of the history, where time_derivatives pads with zeros as the
             # one definition says
             v, a = time_derivatives(hist, self.dt)
-        acc, eul, rates = acceleration.copy(), euler.copy(), euler_rates.copy()
-        acc[idx] = a[rows, :3]
-        eul[idx] = head[idx, 3:]
-        rates[idx] = v[rows, 3:]
-        return acc, eul, rates
+        return idx, a[rows, :3], head[idx, 3:], v[rows, 3:]
 
 
 class _FitnessTerms:
@@ -454,9 +480,10 @@ class Run:
             frame.joint = self._joint(pose)
             if self._limit and self._pa is not None and hasattr(self._k, "platform_stage"):
                 pa = self._pa  # the four stages in one compiled pass
+                rot = None if self._family else self._cue.rotation(pose.shape[0])
                 ps = self._k.platform_stage(pa.base_joints, pa.platform_joints,
                                             pa.neutral_height, pa.excursion, pa.lo, pa.hi,
-                                            pa.head_offset, pose)
+                                            pa.head_offset, pose, rotation=rot)
                 self._util_cmd.update(frame.joint, ps.legs_commanded)
                 frame.limited, frame.acted, frame.scale, frame.legs = (ps.joint, ps.acted,
                                                                        ps.scale, ps.legs)
@@ -480,24 +507,23 @@ class Run:
             f, w = cues.felt_specific_force, cues.felt_angular_velocity  # fused in the kernel
         else:
             f, w = felt(cues.acceleration, euler, cues.euler_rates)
-        frame.perceived_commanded = self._perceive_cmd.run(f, w)
+        felt_cmd = _columns(f, w)
+        frame.perceived_commanded = self._perceive_cmd.run_columns(felt_cmd)
         frame.perceived = frame.perceived_commanded
         if self._limit:
             if head_limited is None:
                 head_limited = self._head(frame.limited)
             acted = frame.acted if frame.enveloped is None else frame.acted | frame.enveloped
-            motion = self._limited_motion.run(head_limited, acted, cues.acceleration,
-                                              euler, cues.euler_rates)
+            rows, *motion = self._limited_motion.run_rows(head_limited, acted)
             if self._acted == 0 and self._env_acted == 0:
                 # nothing limited yet: the same motion, the same perception
                 self._perceive_lim._bank.copy_state(self._perceive_cmd._bank)
             else:
-                fl, wl = f, w
-                rows = self._limited_motion.rows
+                felt_lim = felt_cmd
                 if rows.size:  # felt differs only where the differences replaced the motion
-                    fl, wl = f.copy(), w.copy()
-                    fl[rows], wl[rows] = felt(*(x[rows] for x in motion))
-                frame.perceived = self._perceive_lim.run(fl, wl)
+                    felt_lim = felt_cmd.copy()
+                    felt_lim[rows, :3], felt_lim[rows, 3:] = felt(*motion)
+                frame.perceived = self._perceive_lim.run_columns(felt_lim)
         # metrics (the limited motion), fitness (the commanded motion)
         if self._k is not None:  # both in one compiled pass, the same running sums
             _judgekernel.update(self, ref, ref_felt, frame.perceived_commanded,
@@ -579,11 +605,7 @@ def _evaluate_fused(params, ref: Reference, platform, weights, k) -> Outcome:
     dt = ref.trajectory.dt
     terms = _FitnessTerms(dt, ref.rest, ref.thresholds)
     _load_judge_state(st, None, terms)
-    util = UtilisationAccumulator(platform, dt, counts=False)
-    util._k_hist, util._k_nh, util._k_mx = (u["hq"], u["hL"]), u["nh"], u["mx"]
-    util._k_margin, util._k_bad = u["margin"], u["bad"]
-    util.n_samples = st["n"]
-    st4, st5 = util.constraint_values()
+    st4, st5 = kernel_constraint_values(platform, u["mx"], u["margin"])
     return Outcome(terms=terms.terms(weights), constraints=np.array([float(st4), float(st5)]))
 
 
