@@ -1396,8 +1396,11 @@ class CueingKernel:
         ts = st[2 * self.n_sections:]
         _compiled()
         #: the rotation entries of the last run's poses (N, 6): ``_rotation``'s of each pose's
-        #: angles, which the platform stage's IK takes instead of forming them again
-        self.rotation = np.empty((f.shape[0], 6))
+        #: angles, which the platform stage's IK takes instead of forming them again; one
+        #: buffer reused while the chunks keep their length (each run overwrites the last
+        #: run's: a consumer takes them before the next run)
+        if getattr(self, "rotation", None) is None or self.rotation.shape[0] != f.shape[0]:
+            self.rotation = np.empty((f.shape[0], 6))
         out = _cueing_run(self._pf, self._idx, self._coef, self._fz, f, vr, z, ts,
                           self.rotation)
         return CueingArrays(*out), st

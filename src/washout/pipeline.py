@@ -191,7 +191,8 @@ class VehicleSide:
         else:
             rates = self._k.vehicle_euler_rates(w, self.dt, self._att)
         # the attitude after the chunk: the same sequential sums as the integrator's
-        self._att = np.cumsum(np.vstack([self._att, self.dt * rates]), axis=0)[-1]
+        # (a copy: a view would keep the chunk's (n + 1, 3) sums alive until the next chunk)
+        self._att = np.cumsum(np.vstack([self._att, self.dt * rates]), axis=0)[-1].copy()
         return rates
 
     def run(self, f, w) -> tuple[np.ndarray, np.ndarray]:
@@ -263,8 +264,9 @@ class _LimitedMotion:
         one, and its acceleration, Euler angles and rates there, (len(idx), 3) each (what
         :meth:`run` puts into those rows; the other rows are the commanded motion's)."""
         prev = self._prev
+        # (a copy: a view would keep the chunk's poses alive until the next chunk)
         self._prev = (head if prev is None or head.shape[0] >= 2
-                      else np.concatenate([prev, head]))[-2:]
+                      else np.concatenate([prev, head]))[-2:].copy()
         flags = np.concatenate([self._acted, acted])
         need = flags[2:] | flags[1:-1] | flags[:-2]
         self._acted = flags[-2:]
@@ -659,6 +661,9 @@ def simulate(params, trajectory: Trajectory, *, platform, weights, thresholds: b
             refs.append(r)
         if on_chunk is not None:
             on_chunk(s, frame, r)
+        # this chunk's arrays go before the next chunk's are made: a run then needs one
+        # chunk's memory, not two (fresh memory costs page faults, see CHUNK)
+        del f, rates, r, frame
     return run.finish(), refs
 
 
