@@ -337,3 +337,40 @@ def test_short_run_without_numba_loaded_runs_the_interpreted_envelope_equal(monk
     assert seen == [False]
     assert slow.envelope_acted == fast.envelope_acted > 0
     np.testing.assert_allclose(slow.legs, fast.legs, atol=1e-12, rtol=0)
+
+
+def _frame_arrays(frame):
+    out = {k: v for k, v in vars(frame).items() if isinstance(v, np.ndarray)}
+    out.update({f"cues.{k}": v for k, v in vars(frame.cues).items()
+                if isinstance(v, np.ndarray)})
+    return out
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_chunks_results_are_not_overwritten_by_later_chunks(compiled):
+    """The run reuses work buffers across chunks of one length (the cueing kernel's rotation
+    entries) and drops each chunk's arrays before the next: every chunk's kept results are
+    still what they were when that chunk was fed, and equal the one-chunk run's."""
+    pytest.importorskip("numba") if compiled else None
+    tr = scenario("paper", rate=50.0)
+    P = _head_platform()
+    p = preset("improved")
+    w = FitnessWeights()
+    seen = []
+    res, refs = pipeline.simulate(p, tr, platform=P, weights=w, chunk=64, compiled=compiled,
+                                  on_chunk=lambda s, fr, r: seen.append(
+                                      ({k: v.copy() for k, v in _frame_arrays(fr).items()},
+                                       r.copy())))
+    assert len(res.frames) == len(seen) == -(-tr.n // 64) > 3
+    for fr, r, (arrays, r0) in zip(res.frames, refs, seen):
+        now = _frame_arrays(fr)
+        assert now.keys() == arrays.keys()
+        for k, v in arrays.items():
+            np.testing.assert_array_equal(now[k], v, err_msg=k)
+        np.testing.assert_array_equal(r, r0)
+    one, _ = pipeline.simulate(p, tr, platform=P, weights=w, chunk=10**9, compiled=compiled)
+    whole = _frame_arrays(one.frames[0])
+    for k in whole:
+        if whole[k].ndim and whole[k].shape[0] == tr.n:
+            got = np.concatenate([_frame_arrays(fr)[k] for fr in res.frames])
+            np.testing.assert_allclose(got, whole[k], rtol=0, atol=1e-12, err_msg=k)

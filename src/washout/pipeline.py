@@ -127,6 +127,25 @@ def rest_perception(model: VestibularModel) -> np.ndarray:
     return np.hstack([s.specific_force[0], s.angular_velocity[0]])
 
 
+_MODELS: dict = {}
+
+
+def _model(dt: float) -> tuple[VestibularModel, np.ndarray]:
+    """The default vestibular model at ``dt`` and its perception at rest (read-only), made
+    once per sample time (their design is about half of a :func:`simulate`'s fixed cost,
+    1.5 of 3 ms; the model holds no run state: each run's filter banks copy its template)."""
+    key = float(dt)
+    hit = _MODELS.get(key)
+    if hit is None:
+        model = VestibularModel(key)
+        rest = rest_perception(model)
+        rest.setflags(write=False)
+        if len(_MODELS) >= 8:
+            _MODELS.pop(next(iter(_MODELS)))
+        hit = _MODELS[key] = (model, rest)
+    return hit
+
+
 def reference(trajectory: Trajectory, thresholds: bool = True, *,
               compiled: bool | None = None) -> Reference:
     """The :class:`Reference` of a whole trajectory."""
@@ -641,9 +660,8 @@ def simulate(params, trajectory: Trajectory, *, platform, weights, thresholds: b
     if compiled is None and trajectory.n < AUTO_COMPILED_MIN and not loaded:
         compiled = False
     dt = trajectory.dt
-    model = VestibularModel(dt)
+    model, rest = _model(dt)
     side = VehicleSide(model, dt, trajectory.initial_attitude, compiled=compiled)
-    rest = rest_perception(model)
     width = _THRESHOLDS if thresholds else np.zeros(6)
     fam = params.family is not None
     n = trajectory.n
