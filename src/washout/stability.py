@@ -550,6 +550,18 @@ def check_params(params) -> StabilityReport:
     return StabilityReport(name=params.name, channels=tuple(channels))
 
 
+def _max_margin(c) -> float:
+    """``float(np.max(hurwitz_margins(c)))``; for the classical families' channels (degree
+    1-3, finite float64) over Python floats, without the arrays: the same values (``0.0 - v``
+    rounds alike, and there are no NaN or negative zeros for the maximum to treat
+    differently)."""
+    if isinstance(c, np.ndarray) and c.dtype == np.float64 and 2 <= c.size <= 4:
+        vals = _small_margins(c.tolist())
+        if vals is not None:
+            return max([0.0 - v for v in vals])
+    return float(np.max(hurwitz_margins(c)))
+
+
 def constraint_values(params, *, per_channel: bool = False) -> dict[str, float]:
     """The paper's stability constraints as values that are < 0 when satisfied.
 
@@ -561,7 +573,7 @@ def constraint_values(params, *, per_channel: bool = False) -> dict[str, float]:
     ``{channel name: value}`` instead.
     """
     polys = channel_polynomials(params)
-    per = {name: float(np.max(hurwitz_margins(c))) for name, (_, c) in polys.items()}
+    per = {name: _max_margin(c) for name, (_, c) in polys.items()}
     if per_channel:
         return per
     out: dict[str, float] = {}
