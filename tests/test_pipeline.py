@@ -351,7 +351,8 @@ def test_chunks_results_are_not_overwritten_by_later_chunks(compiled):
     """The run reuses work buffers across chunks of one length (the cueing kernel's rotation
     entries) and drops each chunk's arrays before the next: every chunk's kept results are
     still what they were when that chunk was fed, and equal the one-chunk run's."""
-    pytest.importorskip("numba") if compiled else None
+    if compiled:
+        pytest.importorskip("numba")
     tr = scenario("paper", rate=50.0)
     P = _head_platform()
     p = preset("improved")
@@ -362,7 +363,7 @@ def test_chunks_results_are_not_overwritten_by_later_chunks(compiled):
                                       ({k: v.copy() for k, v in _frame_arrays(fr).items()},
                                        r.copy())))
     assert len(res.frames) == len(seen) == -(-tr.n // 64) > 3
-    for fr, r, (arrays, r0) in zip(res.frames, refs, seen):
+    for fr, r, (arrays, r0) in zip(res.frames, refs, seen, strict=True):
         now = _frame_arrays(fr)
         assert now.keys() == arrays.keys()
         for k, v in arrays.items():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 import control
 import numpy as np
@@ -426,3 +427,24 @@ def test_small_degree_edge_cases_by_hand(p, want):
     g = hurwitz_margins(np.array(p))
     np.testing.assert_allclose(g, want, rtol=1e-12, atol=1e-300)
     np.testing.assert_allclose(hurwitz_margins(list(p)), g, rtol=0, atol=0)
+
+
+def test_largest_margin_fast_path_equals_the_array_one():
+    """constraint_values' per-channel maximum over Python floats is numpy's, bit for bit
+    (degrees 1-3, random signs and scales, zeros, and the fallbacks)."""
+    from washout.stability import _max_margin
+
+    rng = np.random.default_rng(7)
+    polys = [np.array([1.0, 0.0]), np.array([2.0, 0.0, 0.0]), np.array([1.0, -0.0, 3.0]),
+             np.array([0.0, 1.0, 2.0]), np.array([1.0, 2.0, 3.0, 4.0, 5.0])]
+    for _ in range(2000):
+        n = int(rng.integers(2, 5))
+        c = rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-8, 8, n)
+        c[rng.random(n) < 0.15] = 0.0
+        if c[0] == 0.0:
+            c[0] = 1.0
+        polys.append(c)
+    for c in polys:
+        want = float(np.max(hurwitz_margins(c)))
+        got = _max_margin(c)
+        assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want), c
