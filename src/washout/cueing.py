@@ -128,6 +128,13 @@ def design_sections(params: WashoutParams, dt: float) -> dict[str, list]:
     Equal to :meth:`FilterBank.design` to rounding (tested by frequency and time response).
     Keys ``trans_acc trans_pos tilt_lp rot_rate rot_ang``, each a list of (n_sections, 6).
     """
+    return {k: [np.array(x) for x in v] for k, v in _section_rows(params, dt).items()}
+
+
+def _section_rows(params: WashoutParams, dt: float) -> dict[str, list]:
+    """:func:`design_sections` with each filter's sections a list of 6-tuples of floats (the
+    same numbers; what the kernels' arrays are gathered from without a round trip through
+    small arrays)."""
     c = 2.0 / dt
     c2 = c * c
     tp, rp, lp = params.translational, params.rotational, params.tilt
@@ -141,20 +148,20 @@ def design_sections(params: WashoutParams, dt: float) -> dict[str, list]:
             extra = _bil1((1.0, 0.0), (1.0, tp.omega_b[i]), c)
             acc.append(extra)
             pos.append(extra)
-        out["trans_acc"].append(np.array(acc))
-        out["trans_pos"].append(np.array(pos))
+        out["trans_acc"].append(acc)
+        out["trans_pos"].append(pos)
         wn, z = rp.omega_n[i], rp.zeta[i]
         if rp.order == 1:
-            out["rot_rate"].append(np.array([_bil1((1.0, 0.0), (1.0, wn), c)]))
-            out["rot_ang"].append(np.array([_bil1((0.0, 1.0), (1.0, wn), c)]))
+            out["rot_rate"].append([_bil1((1.0, 0.0), (1.0, wn), c)])
+            out["rot_ang"].append([_bil1((0.0, 1.0), (1.0, wn), c)])
         else:
             quad = (1.0, 2.0 * z * wn, wn * wn)
-            out["rot_rate"].append(np.array([_bil2((1.0, 0.0, 0.0), quad, c2, c)]))
-            out["rot_ang"].append(np.array([_bil2((0.0, 1.0, 0.0), quad, c2, c)]))
+            out["rot_rate"].append([_bil2((1.0, 0.0, 0.0), quad, c2, c)])
+            out["rot_ang"].append([_bil2((0.0, 1.0, 0.0), quad, c2, c)])
     for j in (0, 1):
         wn, z = lp.omega_n[j], lp.zeta[j]
-        out["tilt_lp"].append(np.array([_bil2((0.0, 0.0, wn * wn),
-                                              (1.0, 2.0 * z * wn, wn * wn), c2, c)]))
+        out["tilt_lp"].append([_bil2((0.0, 0.0, wn * wn), (1.0, 2.0 * z * wn, wn * wn), c2,
+                                     c)])
     return out
 
 

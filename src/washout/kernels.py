@@ -962,22 +962,25 @@ def _washout_arrays(params, dt: float):
     spans rows ``idx[i]:idx[i + 1]``, offsets held as floats like everything else), the float
     parameters ``pf`` and the fuzzy table ``fz``."""
     from washout.conventions import G
-    from washout.cueing import _check_design, _unit_rows, design_sections, tilt_steps
+    from washout.cueing import _check_design, _section_rows, _unit_rows, tilt_steps
 
     # FilterBank.design's sections and DiscreteFilter.initial_state(1.0), without building
     # the filter objects (the same numbers: design_sections is what FilterBank.design wraps,
-    # and _unit_rows is the steady state's arithmetic over floats; tested equal)
+    # and _unit_rows is the steady state's arithmetic over floats; tested equal), gathered
+    # as Python floats into one array (a tenth of the small numpy operations)
     _check_design(params)
-    s = design_sections(params, dt)
-    sos = [np.asarray(x, dtype=np.float64) for k in ("trans_acc", "trans_pos", "tilt_lp",
-                                                     "rot_rate", "rot_ang") for x in s[k]]
-    rows = np.concatenate(sos)
-    coef = np.empty((rows.shape[0], 7))
-    coef[:, :5] = rows[:, [0, 1, 2, 4, 5]]
-    coef[:, 5:] = [z for x in sos for z in _unit_rows(x.tolist())]
-    idx = np.zeros(len(sos) + 1)
-    idx[1:] = np.cumsum([x.shape[0] for x in sos])
-    pf = np.zeros(_P_SIZE)
+    s = _section_rows(params, dt)
+    rows, ends, end = [], [0.0], 0
+    for key in ("trans_acc", "trans_pos", "tilt_lp", "rot_rate", "rot_ang"):
+        for x in s[key]:
+            xl = [[float(v) for v in r] for r in x]
+            for r, (z0, z1) in zip(xl, _unit_rows(xl), strict=True):
+                rows.append([r[0], r[1], r[2], r[4], r[5], z0, z1])
+            end += len(xl)
+            ends.append(float(end))
+    coef = np.array(rows, dtype=np.float64).reshape(-1, 7)
+    idx = np.array(ends)
+    pf = [0.0] * _P_SIZE
     pf[_P_FGAIN:_P_FGAIN + 3] = params.force_gain
     pf[_P_FLIM:_P_FLIM + 3] = params.force_limit
     pf[_P_RGAIN:_P_RGAIN + 3] = params.rate_gain
@@ -992,7 +995,7 @@ def _washout_arrays(params, dt: float):
         fz = np.ascontiguousarray(np.stack([c, k]))
     else:
         fz = np.zeros((2, 2))
-    return coef, idx, pf, fz
+    return coef, idx, np.array(pf, dtype=np.float64), fz
 
 
 class StepOutput(NamedTuple):
