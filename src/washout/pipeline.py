@@ -80,6 +80,33 @@ AUTO_COMPILED_MIN = 100_000
 #: them against 1.2 s without).
 AUTO_COMPILED_ENVELOPE_MIN = 5_000
 
+#: Bytes of the one block :func:`_keep_freed_memory` allocates and frees (untouched): just
+#: under glibc's 32 MiB ceiling of its dynamic mmap threshold (DEFAULT_MMAP_THRESHOLD_MAX).
+_HEAP_PRIMER = 32 * 2**20 - 2**16
+_heap_primed = False
+
+
+def _keep_freed_memory() -> None:
+    """Let the heap keep the memory a chunk frees, so that the next chunk (or run) does not
+    fault it in afresh.
+
+    A chunk's arrays take about 11 MB (16 384 samples); when they are freed at the top of
+    the heap, glibc returns whatever exceeds its trim threshold to the system, and the next
+    chunk faults the same pages in again (zeroed): measured 2 600 faults, 8-10 ms, per 60 s
+    run at 1 kHz, after each chunk or at each run's end depending on what the process did
+    before (after ``bench_pipeline.bench_step``: 58 000 faults and 1.1 us a sample instead of
+    0.63). glibc raises the threshold by itself (to twice the block) the first time the
+    process frees an mmapped block larger than its current mmap threshold, which is why runs
+    of 10 min or more, whose trajectory arrays are such blocks, never paid it. This does that
+    once, with one untouched block just under the heuristic's 32 MiB ceiling: no page is
+    faulted, the heuristic stays on (unlike ``mallopt``), and other allocators only see one
+    large allocation come and go."""
+    global _heap_primed
+    if not _heap_primed:
+        _heap_primed = True
+        np.empty(_HEAP_PRIMER, dtype=np.uint8)  # made and freed at once: one mmap, one munmap
+
+
 _THRESHOLDS = np.array([THRESHOLDS[d] for d in ("fx", "fy", "fz", "wx", "wy", "wz")])
 
 
@@ -669,6 +696,8 @@ def simulate(params, trajectory: Trajectory, *, platform, weights, thresholds: b
     run = Run(params, dt, platform=platform, weights=weights, model=model, rest=rest,
               width=width, keep=keep, compiled=compiled, trajectory=trajectory,
               envelope=envelope, envelope_compiled=env_compiled)
+    if n > step:
+        _keep_freed_memory()
     refs = []
     for i in range(0, n, step):
         s = slice(i, min(n, i + step))
