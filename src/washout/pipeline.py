@@ -158,19 +158,18 @@ _MODELS: dict = {}
 
 
 def _model(dt: float) -> tuple[VestibularModel, np.ndarray]:
-    """The default vestibular model at ``dt`` and its perception at rest (read-only), made
-    once per sample time (their design is about half of a :func:`simulate`'s fixed cost,
-    1.5 of 3 ms; the model holds no run state: each run's filter banks copy its template)."""
+    """The default vestibular model at ``dt`` and its perception at rest (a copy for each
+    caller; writable, as the compiled kernels' signatures expect), made once per sample time
+    (their design is about half of a :func:`simulate`'s fixed cost, 1.5 of 3 ms; the model
+    holds no run state: each run's filter banks copy its template)."""
     key = float(dt)
     hit = _MODELS.get(key)
     if hit is None:
         model = VestibularModel(key)
-        rest = rest_perception(model)
-        rest.setflags(write=False)
         if len(_MODELS) >= 8:
             _MODELS.pop(next(iter(_MODELS)))
-        hit = _MODELS[key] = (model, rest)
-    return hit
+        hit = _MODELS[key] = (model, rest_perception(model))
+    return hit[0], hit[1].copy()
 
 
 def reference(trajectory: Trajectory, thresholds: bool = True, *,
