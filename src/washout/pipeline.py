@@ -80,6 +80,33 @@ AUTO_COMPILED_MIN = 100_000
 #: them against 1.2 s without).
 AUTO_COMPILED_ENVELOPE_MIN = 5_000
 
+#: Bytes of the one block :func:`_keep_freed_memory` allocates and frees (untouched): just
+#: under glibc's 32 MiB ceiling of its dynamic mmap threshold (DEFAULT_MMAP_THRESHOLD_MAX).
+_HEAP_PRIMER = 32 * 2**20 - 2**16
+_heap_primed = False
+
+
+def _keep_freed_memory() -> None:
+    """Let the heap keep the memory a chunk frees, so that the next chunk (or run) does not
+    fault it in afresh.
+
+    A chunk's arrays take about 11 MB (16 384 samples); when they are freed at the top of
+    the heap, glibc returns whatever exceeds its trim threshold to the system, and the next
+    chunk faults the same pages in again (zeroed): measured 2 600 faults, 8-10 ms, per 60 s
+    run at 1 kHz, after each chunk or at each run's end depending on what the process did
+    before (after ``bench_pipeline.bench_step``: 58 000 faults and 1.1 us a sample instead of
+    0.63). glibc raises the threshold by itself (to twice the block) the first time the
+    process frees an mmapped block larger than its current mmap threshold, which is why runs
+    of 10 min or more, whose trajectory arrays are such blocks, never paid it. This does that
+    once, with one untouched block just under the heuristic's 32 MiB ceiling: no page is
+    faulted, the heuristic stays on (unlike ``mallopt``), and other allocators only see one
+    large allocation come and go."""
+    global _heap_primed
+    if not _heap_primed:
+        _heap_primed = True
+        np.empty(_HEAP_PRIMER, dtype=np.uint8)  # made and freed at once: one mmap, one munmap
+
+
 _THRESHOLDS = np.array([THRESHOLDS[d] for d in ("fx", "fy", "fz", "wx", "wy", "wz")])
 
 
@@ -125,6 +152,24 @@ def rest_perception(model: VestibularModel) -> np.ndarray:
     """The perceived signals (6,) of a cab at rest."""
     s = model.perceive(np.tile(F_REST, (2, 1)), np.zeros((2, 3)))
     return np.hstack([s.specific_force[0], s.angular_velocity[0]])
+
+
+_MODELS: dict = {}
+
+
+def _model(dt: float) -> tuple[VestibularModel, np.ndarray]:
+    """The default vestibular model at ``dt`` and its perception at rest (a copy for each
+    caller; writable, as the compiled kernels' signatures expect), made once per sample time
+    (their design is about half of a :func:`simulate`'s fixed cost, 1.5 of 3 ms; the model
+    holds no run state: each run's filter banks copy its template)."""
+    key = float(dt)
+    hit = _MODELS.get(key)
+    if hit is None:
+        model = VestibularModel(key)
+        if len(_MODELS) >= 8:
+            _MODELS.pop(next(iter(_MODELS)))
+        hit = _MODELS[key] = (model, rest_perception(model))
+    return hit[0], hit[1].copy()
 
 
 def reference(trajectory: Trajectory, thresholds: bool = True, *,
@@ -191,7 +236,8 @@ class VehicleSide:
         else:
             rates = self._k.vehicle_euler_rates(w, self.dt, self._att)
         # the attitude after the chunk: the same sequential sums as the integrator's
-        self._att = np.cumsum(np.vstack([self._att, self.dt * rates]), axis=0)[-1]
+        # (a copy: a view would keep the chunk's (n + 1, 3) sums alive until the next chunk)
+        self._att = np.cumsum(np.vstack([self._att, self.dt * rates]), axis=0)[-1].copy()
         return rates
 
     def run(self, f, w) -> tuple[np.ndarray, np.ndarray]:
@@ -263,8 +309,9 @@ class _LimitedMotion:
         one, and its acceleration, Euler angles and rates there, (len(idx), 3) each (what
         :meth:`run` puts into those rows; the other rows are the commanded motion's)."""
         prev = self._prev
+        # (a copy: a view would keep the chunk's poses alive until the next chunk)
         self._prev = (head if prev is None or head.shape[0] >= 2
-                      else np.concatenate([prev, head]))[-2:]
+                      else np.concatenate([prev, head]))[-2:].copy()
         flags = np.concatenate([self._acted, acted])
         need = flags[2:] | flags[1:-1] | flags[:-2]
         self._acted = flags[-2:]
@@ -639,9 +686,8 @@ def simulate(params, trajectory: Trajectory, *, platform, weights, thresholds: b
     if compiled is None and trajectory.n < AUTO_COMPILED_MIN and not loaded:
         compiled = False
     dt = trajectory.dt
-    model = VestibularModel(dt)
+    model, rest = _model(dt)
     side = VehicleSide(model, dt, trajectory.initial_attitude, compiled=compiled)
-    rest = rest_perception(model)
     width = _THRESHOLDS if thresholds else np.zeros(6)
     fam = params.family is not None
     n = trajectory.n
@@ -649,6 +695,8 @@ def simulate(params, trajectory: Trajectory, *, platform, weights, thresholds: b
     run = Run(params, dt, platform=platform, weights=weights, model=model, rest=rest,
               width=width, keep=keep, compiled=compiled, trajectory=trajectory,
               envelope=envelope, envelope_compiled=env_compiled)
+    if n > step:
+        _keep_freed_memory()
     refs = []
     for i in range(0, n, step):
         s = slice(i, min(n, i + step))
@@ -659,6 +707,9 @@ def simulate(params, trajectory: Trajectory, *, platform, weights, thresholds: b
             refs.append(r)
         if on_chunk is not None:
             on_chunk(s, frame, r)
+        # this chunk's arrays go before the next chunk's are made: a run then needs one
+        # chunk's memory, not two (fresh memory costs page faults, see CHUNK)
+        del f, rates, r, frame
     return run.finish(), refs
 
 
