@@ -99,30 +99,3 @@ def test_booleans_are_not_numbers(tmp_path):
     with pytest.raises(ParameterError, match="omega_n"):
         WashoutParams.from_toml(f)
 
-
-def test_numbers_fast_path_accepts_and_refuses_what_number_does():
-    """_validate.numbers' one-pass check of plain floats gives number()'s tuple or its error,
-    for every combination of the options over finite, infinite, zero and NaN entries."""
-    import itertools
-
-    from washout import _validate
-
-    vals = [0.0, -0.0, 1.5, -2.0, 1e300, -1e-300, math.inf, -math.inf, math.nan, 3.0, -3.0]
-    opts = [{}, {"positive": True}, {"nonneg": True}, {"allow_inf": True},
-            {"positive": True, "allow_inf": True}, {"nonneg": True, "allow_inf": True},
-            {"maximum": 3.0}, {"maximum": 3.0, "allow_inf": True},
-            {"maximum": 2.0, "nonneg": True, "why": " (why)"}, {"maximum": 0.0}]
-    for kw in opts:
-        for items in itertools.product(vals, repeat=2):
-            try:
-                want = tuple(_validate.number(x, "v", **kw) for x in items)
-            except ParameterError as e:
-                with pytest.raises(ParameterError) as got:
-                    _validate.numbers(items, "v", **kw)
-                assert str(got.value) == str(e)
-            else:
-                got = _validate.numbers(items, "v", **kw)
-                assert len(got) == len(want)
-                assert all(type(g) is float and (g == w or g != g and w != w)
-                           and math.copysign(1, g) == math.copysign(1, w)
-                           for g, w in zip(got, want, strict=True))

@@ -89,29 +89,7 @@ def numbers(value, name: str, *, n: int | None = None,
         raise error(f"{name}: expected a list of numbers, got {show(value)}") from None
     if n is not None and len(items) != n:
         raise error(f"{name}: expected {n} numbers, got {len(items)}")
-    if not kwargs.keys() - _NUMBER_OPTIONS:
-        # the common case (floats that :func:`number` accepts, checked here in one loop; any
-        # other goes through it, which names the problem): the same tuple, at less cost
-        allow_inf = kwargs.get("allow_inf", False)
-        strict = kwargs.get("positive", False)
-        lo = 0.0 if strict or kwargs.get("nonneg", False) else -math.inf
-        top = kwargs.get("maximum")
-        for x in items:
-            if type(x) is not float or x != x:
-                break
-            if abs(x) == math.inf:
-                if not allow_inf:
-                    break
-            elif top is not None and not abs(x) <= top:
-                break
-            if not (x > lo if strict else x >= lo):
-                break
-        else:
-            return tuple(items)
     return tuple(number(x, name, error=error, **kwargs) for x in items)
-
-
-_NUMBER_OPTIONS = frozenset({"positive", "nonneg", "allow_inf", "maximum", "why"})
 
 
 # -- saved state (checkpoints): data, checked against a schema, never code -------------------

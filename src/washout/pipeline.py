@@ -316,7 +316,6 @@ class _LimitedMotion:
         need = flags[2:] | flags[1:-1] | flags[:-2]
         self._acted = flags[-2:]
         idx = np.flatnonzero(need)
-        self.rows = idx
         if idx.size == 0:
             z = np.empty((0, 3))
             return idx, z, z, z

@@ -410,6 +410,10 @@ class GuidedEngine:
         self.evals_per_gen = len(U) + (n - (1 if self.core else 0))
         return U
 
+    def _sweep_fits(self, nfev, budget):
+        """Whether a whole sweep (``d * options["sweep"]`` points) fits in the budget left."""
+        return budget - nfev >= self.d * self.o["sweep"]
+
     def _begin_sweep(self, lam, mean, sigma):
         """Sweep around the core's best point, then start the core run ``(lam, mean, sigma)``
         (``lam`` None: go on with the current run) unless the sweep finds a better point."""
@@ -442,7 +446,7 @@ class GuidedEngine:
             if bool(deb_better(f[j], cv[j], self.inc[1], self.inc[2], tol)):
                 self.inc = (U[j].copy(), float(f[j]), float(cv[j]))
         sw["round"] += 1
-        if better and sw["round"] < o["sweep_rounds"] and budget - nfev >= self.d * o["sweep"]:
+        if better and sw["round"] < o["sweep_rounds"] and self._sweep_fits(nfev, budget):
             return
         self.sweep = None
         if sw["lam"] is None and not sw["improved"]:
@@ -553,7 +557,7 @@ class GuidedEngine:
                     self.f[i], self.cv[i] = np.inf, np.inf
                     self.A[i] = o["amplitude_init"]
         if (self.core and o["sweep"] and o["sweep_at"] is not None and not self.swept_at
-                and nfev >= o["sweep_at"] * budget and budget - nfev >= self.d * o["sweep"]):
+                and nfev >= o["sweep_at"] * budget and self._sweep_fits(nfev, budget)):
             # once, at a fraction of the budget: a sweep around the core's best; its run goes
             # on unchanged unless the sweep finds a better point
             self.swept_at = True
@@ -583,7 +587,7 @@ class GuidedEngine:
                             else self.inc[0].copy())
                 else:
                     mean = rng.random(self.d)
-            if o["sweep"] and budget - nfev >= self.d * o["sweep"]:
+            if o["sweep"] and self._sweep_fits(nfev, budget):
                 self._begin_sweep(lam, mean, sigma)  # sweeps first, then this run
             else:
                 self._start_core(lam, mean, sigma)
