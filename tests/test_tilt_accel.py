@@ -113,6 +113,21 @@ def test_second_difference_never_exceeds_the_limit(seed, n, k, m, q, jumps):
     np.testing.assert_allclose(np.concatenate([a, b]), out, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("limit", LIMITERS, ids=IDS)
+def test_a_command_within_one_braking_step_is_reached_exactly(limit):
+    """From rest on the command, a new command at a distance e < 3 q / 8 (q = a_max dt^2) is
+    reached in one step exactly: braking from a step e to 0 takes one sample (n = 0 of the law),
+    so the step is e itself (the square root's branch is not needed for it)."""
+    rng = np.random.default_rng(4)
+    m, q = 0.01, 1e-4
+    for e in np.concatenate([rng.uniform(0.0, 3 * q / 8, 200) * rng.choice([-1, 1], 200),
+                             [0.0, 3 * q / 8 * (1 - 1e-12), -3 * q / 8 * (1 - 1e-12)]]):
+        p0 = rng.uniform(-0.2, 0.2)
+        cmd = np.array([[p0], [p0], [p0 + e], [p0 + e]])
+        out = limit(cmd, m, max_dstep=q)
+        assert out[2, 0] == p0 + e and out[3, 0] == p0 + e, e
+
+
 def _first_order(cmd, m):
     """The rate limiter before the acceleration limit existed (written out here)."""
     out = np.empty_like(cmd)

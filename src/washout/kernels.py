@@ -326,13 +326,18 @@ def _limit_step(p, u, c, m, q):
         d = lo  # s <= lo: brake as hard as allowed
     else:
         z = 16.0 * a * h
-        z = z if z < 1e30 else 1e30  # n < 2e15 (an int64); binds only if a_max dt^2 < 1e-29 rad
-        n = math.floor((math.sqrt(1.0 + z) - 1.0) * 0.5)
-        if q * n * (n + 1) * 0.5 > a:  # rounding of the square root: one step either way
-            n -= 1
-        elif q * (n + 1) * (n + 2) * 0.5 <= a:
-            n += 1
-        s = a / (n + 1) + q * n * 0.5
+        if z < 3.0:
+            # sqrt(1 + z) < 2 and a < q: n = 0, and s = a / 1 + q 0 / 2 = a + 0 exactly, without
+            # the square root and the division (the common case, a small step to the command)
+            s = a + 0.0
+        else:
+            z = z if z < 1e30 else 1e30  # n < 2e15 (an int64); binds only if a_max dt^2 < 1e-29
+            n = math.floor((math.sqrt(1.0 + z) - 1.0) * 0.5)
+            if q * n * (n + 1) * 0.5 > a:  # rounding of the square root: one step either way
+                n -= 1
+            elif q * (n + 1) * (n + 2) * 0.5 <= a:
+                n += 1
+            s = a / (n + 1) + q * n * 0.5
         d = lo if s < lo else (hi if s > hi else s)
     d = -d if neg else d
     return p + d, d
