@@ -38,8 +38,8 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from washout import cueing  # noqa: E402
-from washout.fitness import FitnessProblem, ParameterSpace  # noqa: E402
-from washout.params import all_presets, preset  # noqa: E402
+from washout.fitness import FitnessProblem  # noqa: E402
+from washout.params import ParameterSpace, all_presets, preset  # noqa: E402
 from washout.platform import platform_preset  # noqa: E402
 from washout.realtime import MotionPipeline  # noqa: E402
 from washout.scenarios import scenario  # noqa: E402

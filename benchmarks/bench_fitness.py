@@ -24,9 +24,9 @@ import time
 
 import numpy as np
 
-from washout.fitness import FitnessProblem, ParameterSpace
+from washout.fitness import FitnessProblem
 from washout.optimize import evaluate_population
-from washout.params import preset
+from washout.params import ParameterSpace, preset
 from washout.platform import platform_preset
 from washout.scenarios import scenario
 

@@ -43,8 +43,8 @@ try:
     from washout import kernels
 except ImportError:  # numba missing: the pure path only
     kernels = None
-from washout.fitness import FitnessProblem, FitnessWeights, ParameterSpace
-from washout.params import preset
+from washout.fitness import FitnessProblem, FitnessWeights
+from washout.params import ParameterSpace, preset
 from washout.perception import VestibularModel
 from washout.platform import platform_preset
 from washout.scenarios import scenario

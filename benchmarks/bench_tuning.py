@@ -74,8 +74,8 @@ def problem_names():
 
 def build(problem, rate=100.0, duration=None):
     """(FitnessProblem with its space, start params) of a problem name."""
-    from washout.fitness import FitnessProblem, ParameterSpace
-    from washout.params import preset
+    from washout.fitness import FitnessProblem
+    from washout.params import ParameterSpace, preset
     from washout.platform import platform_preset
     from washout.scenarios import scenario
 

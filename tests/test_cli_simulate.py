@@ -222,7 +222,7 @@ def test_feasible_agrees_with_the_printed_utilisation(x, name, platform):
     """Random parameter sets and scenarios: the JSON that `simulate --json` prints."""
     from washout.cli import _common
     from washout.cli.simulate import summary_dict
-    from washout.fitness import ParameterSpace
+    from washout.params import ParameterSpace
     from washout.platform import platform_preset
     from washout.scenarios import scenario
     from washout.simulation import simulate

@@ -9,8 +9,7 @@ import pytest
 
 from washout import cueing, families
 from washout.errors import ParameterError
-from washout.fitness import ParameterSpace
-from washout.params import CueingFamily, WashoutParams, load_params, preset
+from washout.params import CueingFamily, ParameterSpace, WashoutParams, load_params, preset
 from washout.scenarios import scenario
 from washout.stability import check_params
 

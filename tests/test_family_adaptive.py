@@ -13,8 +13,7 @@ from washout.cli import main
 from washout.conventions import F_REST
 from washout.errors import ParameterError
 from washout.families.adaptive import AdaptiveParams
-from washout.fitness import ParameterSpace
-from washout.params import TranslationalParams, WashoutParams, preset
+from washout.params import ParameterSpace, TranslationalParams, WashoutParams, preset
 from washout.stability import check_params
 from washout.trajectory import Trajectory
 

@@ -14,8 +14,7 @@ from washout.conventions import F_REST
 from washout.errors import ParameterError
 from washout.families import _lq, nonlinear
 from washout.families.nonlinear import NonlinearParams
-from washout.fitness import ParameterSpace
-from washout.params import WashoutParams, preset
+from washout.params import ParameterSpace, WashoutParams, preset
 from washout.stability import check_params
 from washout.trajectory import Trajectory
 

@@ -14,8 +14,7 @@ from washout.conventions import F_REST
 from washout.errors import ParameterError
 from washout.families import _lq
 from washout.families.optimal import OptimalParams
-from washout.fitness import ParameterSpace
-from washout.params import WashoutParams, load_params, preset
+from washout.params import ParameterSpace, WashoutParams, load_params, preset
 from washout.stability import check_params
 from washout.trajectory import Trajectory
 

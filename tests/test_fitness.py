@@ -9,15 +9,15 @@ from scipy import signal
 
 from washout.conventions import F_REST
 from washout.errors import ParameterError
-from washout.fitness import (
-    CONSTRAINT_NAMES,
+from washout.fitness import CONSTRAINT_NAMES, FitnessProblem, FitnessWeights, evaluate
+from washout.params import (
     Dimension,
-    FitnessProblem,
-    FitnessWeights,
     ParameterSpace,
-    evaluate,
+    TiltParams,
+    TranslationalParams,
+    WashoutParams,
+    preset,
 )
-from washout.params import TiltParams, TranslationalParams, WashoutParams, preset
 from washout.perception import OtolithParams
 from washout.platform import platform_preset
 from washout.trajectory import Trajectory

@@ -308,7 +308,7 @@ def test_toml_round_trip_and_errors(tmp_path):
 
 
 def test_space_dims_are_log_scaled_and_resolve():
-    from washout.fitness import ParameterSpace
+    from washout.params import ParameterSpace
 
     space = ParameterSpace.default(preset("mpc"))
     assert "mpc.penalty_position.x" in space.names and "mpc.horizon" not in space.names

@@ -204,7 +204,8 @@ def test_compiled_sos_bank_equals_sosfilt_per_channel():
 def test_fitness_hot_path_equals_simulate():
     """FitnessProblem (one chunk, maxima only, no limiter) and simulate (chunks, counts)
     judge the same commanded motion: the same terms and constraints."""
-    from washout.fitness import FitnessProblem, ParameterSpace
+    from washout.fitness import FitnessProblem
+    from washout.params import ParameterSpace
 
     tr = scenario("paper", rate=25.0)
     P = platform_preset("diy")

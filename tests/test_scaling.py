@@ -8,8 +8,7 @@ import pytest
 
 from washout import cueing
 from washout.errors import ParameterError
-from washout.fitness import ParameterSpace
-from washout.params import WashoutParams, load_params, preset
+from washout.params import ParameterSpace, WashoutParams, load_params, preset
 from washout.platform import platform_preset, utilisation
 from washout.scaling import polynomial_coefficients, soft_limit, soft_limit_scalar, telban_cardullo
 from washout.scenarios import scenario

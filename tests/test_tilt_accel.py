@@ -14,8 +14,7 @@ from hypothesis import strategies as st
 from washout import cueing
 from washout.conventions import F_REST, G
 from washout.errors import ParameterError
-from washout.fitness import ParameterSpace
-from washout.params import IMPROVED_TILT_ACCEL, TiltParams, WashoutParams, preset
+from washout.params import IMPROVED_TILT_ACCEL, ParameterSpace, TiltParams, WashoutParams, preset
 from washout.platform import platform_preset
 from washout.simulation import simulate
 from washout.trajectory import Trajectory

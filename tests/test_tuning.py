@@ -183,7 +183,7 @@ def test_nesting_tuned_improved_is_no_worse_than_tuned_classical_at_equal_budget
     # 1): placed there it has the same fitness, computed by the classical code path
     import dataclasses
 
-    from washout.fitness import ParameterSpace
+    from washout.params import ParameterSpace
     from washout.tuning import embed
 
     prob = FitnessProblem([scenario("step", rate=10.0)], platform_preset("research"))
@@ -204,7 +204,7 @@ def test_nesting_tuned_improved_is_no_worse_than_tuned_classical_at_equal_budget
 def test_classical_equivalent_of_the_improved_preset_is_table1_with_a_slow_rotational_pole():
     import math
 
-    from washout.fitness import ParameterSpace
+    from washout.params import ParameterSpace
     from washout.tuning import classical_equivalent
 
     space = ParameterSpace.default(preset("improved"))

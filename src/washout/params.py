@@ -4,6 +4,9 @@ The structure is the classical washout of Reid & Nahon (UTIAS report 296, 1985) 
 extensions (Kong et al., Section 3): a third-order translational high-pass, a second-order
 rotational high-pass and a fuzzy gain on low-amplitude accelerations.
 
+:class:`ParameterSpace` (of :class:`Dimension` entries) maps a flat vector to a parameter set
+and back, with bounds: the optimizer's view of these dataclasses (:mod:`washout.tuning`).
+
 Validation here checks form (shapes, finite numbers, orders, positive limits), not stability:
 an unstable set is a valid object so that ``washout check`` can report on it; see
 :mod:`washout.stability`.
@@ -41,6 +44,7 @@ TOML layout (every section optional, unknown keys rejected by name)::
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -179,7 +183,7 @@ class CueingFamily:
       that ``washout check`` and the Hurwitz constraints test (group one of ``translational``,
       ``tilt``, ``rotational``); the default adds none;
     - ``space_dims(params) -> list of (path, low, high)``: the default tuning space (paths
-      ``SECTION.key`` or ``SECTION.key.axis`` as :class:`~washout.fitness.ParameterSpace` reads
+      ``SECTION.key`` or ``SECTION.key.axis`` as :class:`~washout.params.ParameterSpace` reads
       them, ``scaling.*`` etc. allowed too).
     """
 
@@ -544,3 +548,202 @@ def load_params(spec: str | Path) -> WashoutParams:
         f"unknown parameter preset or file {s!r} (presets: {', '.join(all_presets())}; "
         "or a .toml file)"
     )
+
+
+# -- parameter space -------------------------------------------------------------------------
+
+_ROT_AXES = ("roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One tuned parameter: a dotted path into the TOML layout of WashoutParams, and bounds.
+
+    ``log``: the optimizer searches ``log10`` of the value (bounds ``0 < low < high``), for
+    weights spanning decades.
+    """
+
+    path: str
+    low: float
+    high: float
+    log: bool = False
+
+    def __post_init__(self):
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
+            raise ParameterError(f"{self.path}: expected finite bounds low < high, "
+                                 f"got [{self.low}, {self.high}]")
+        if self.log and not self.low > 0:
+            raise ParameterError(f"{self.path}: expected low > 0 on a log scale, "
+                                 f"got {self.low}")
+
+
+def _index(section: str, key: str, axis: str | None) -> int | None:
+    if axis is None:
+        return None
+    names = _ROT_AXES if (section == "rotational" or key == "rate_gain") else ("x", "y", "z")
+    if axis not in names:
+        raise ParameterError(f"unknown axis {axis!r} for {section}.{key} (expected {names})")
+    return names.index(axis)
+
+
+@dataclass(frozen=True)
+class ParameterSpace:
+    """Maps a flat vector to :class:`WashoutParams` and back, with bounds, for the optimizer.
+
+    Paths are ``section.key[.axis]`` into the TOML layout: e.g. ``translational.omega_n.x``,
+    ``rotational.zeta.yaw``, ``scaling.force_gain.z``, ``tilt.rate_limit``, ``fuzzy.k_max``.
+    Everything not named stays as in ``base``.
+    """
+
+    base: WashoutParams
+    dims: tuple[Dimension, ...]
+
+    def __post_init__(self):
+        object.__setattr__(self, "dims", tuple(self.dims))
+        names = [d.path for d in self.dims]
+        if len(set(names)) != len(names):
+            raise ParameterError("parameter space: a path is listed twice")
+        self.to_params(self.clip(self.from_params(self.base)))  # every path must resolve
+
+    @property
+    def names(self) -> list[str]:
+        return [d.path for d in self.dims]
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(d, 2) array of (low, high) of the vector (``log10`` of them for log dimensions)."""
+        b = np.array([(d.low, d.high) for d in self.dims], dtype=float)
+        lg = self._log
+        b[lg] = np.log10(b[lg])
+        return b
+
+    @property
+    def _log(self) -> np.ndarray:
+        return np.array([d.log for d in self.dims], dtype=bool)
+
+    def clip(self, x) -> np.ndarray:
+        b = self.bounds
+        return np.clip(np.asarray(x, dtype=float), b[:, 0], b[:, 1])
+
+    @functools.cached_property
+    def _plan(self) -> tuple:
+        """What :meth:`to_params` writes where, resolved once: the base's TOML dict, the
+        ``(section, key, index)`` of each dimension, the keys whose lists it writes into, and
+        the log mask (or None)."""
+        base = self.base.to_dict()
+        slots = []
+        for dim in self.dims:
+            section, key, axis = _split(dim.path)
+            if key not in base.get(section, {}):
+                raise ParameterError(f"parameter space: {dim.path} is not a parameter of "
+                                     f"{self.base.name}")
+            slots.append((section, key, _index(section, key, axis)))
+        lists = sorted({(s, k) for s, k, i in slots if i is not None})
+        lg = self._log
+        return base, slots, lists, (lg if lg.any() else None)
+
+    def to_params(self, x) -> WashoutParams:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (len(self.dims),):
+            raise ParameterError(f"parameter vector: expected shape ({len(self.dims)},), "
+                                 f"got {x.shape}")
+        base, slots, lists, lg = self._plan
+        if lg is not None:
+            x = np.where(lg, 10.0 ** x, x)
+        # the base's dict, copied as deep as the vector writes (sections and their lists)
+        d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+        for section, key in lists:
+            d[section][key] = list(d[section][key])
+        for (section, key, i), v in zip(slots, x.tolist(), strict=True):
+            if i is None:
+                d[section][key] = v
+            else:
+                d[section][key][i] = v
+        return WashoutParams.from_dict(d, source="parameter vector")
+
+    def from_params(self, p: WashoutParams) -> np.ndarray:
+        d = p.to_dict()
+        out = []
+        for dim in self.dims:
+            section, key, axis = _split(dim.path)
+            try:
+                v = d[section][key]
+            except KeyError:
+                raise ParameterError(f"parameter space: {dim.path} is not a parameter of "
+                                     f"{p.name}") from None
+            i = _index(section, key, axis)
+            v = float(v if i is None else v[i])
+            out.append(math.log10(max(v, 1e-300)) if dim.log else v)
+        return np.array(out)
+
+    @classmethod
+    def default(cls, base: WashoutParams) -> ParameterSpace:
+        """The documented default bounds for tuning ``base`` (its orders decide what is tuned).
+
+        ============================  ===============  ======================================
+        parameter                     bounds           why
+        ============================  ===============  ======================================
+        scaling.force_gain x y z      0.3 - 1.2        below 0.3 cues fade; above 1 overdrive
+        scaling.rate_gain r p y       0.3 - 1.2
+        translational.omega_n x y z   0.5 - 8 rad/s    Table 1's 2.5 / 4 inside
+        translational.zeta x y z      0.5 - 2
+        translational.omega_b x y z   0 - 3 rad/s      order 3 only; 0 is second order
+        tilt.omega_n x y              0.5 - 10 rad/s   Table 1's 5 / 8 inside
+        tilt.zeta x y                 0.5 - 2
+        tilt.rate_limit               1 - 5 deg/s      3 deg/s default; up to 5 in driving
+        tilt.accel_limit              10 - 300         deg/s^2: 3 deg/s in 0.3 s to the
+                                                       research platform's 300 deg/s^2 (a
+                                                       base without one starts at 300)
+        rotational.omega_n r p y      0.2 - 5 rad/s    order 1; 0.01 - 5 for order 2
+        rotational.zeta r p y         0.5 - 12         order 2 only: the first-order s/(s+a)
+                                                       is reached as s^2/((s+a)(s+b)) with a
+                                                       slow pole b = 0.0017 a at zeta 12
+        fuzzy.k_max                   1 - 2            fuzzy on only (monotone gain bound)
+        scaling.soft_limit x y z      0.5 - 20 m/s^2   axes whose soft limit is set only
+        ============================  ===============  ======================================
+
+        All of these give Hurwitz-stable channels (omega and zeta > 0), so S.t.1-3 hold by
+        construction here; they bind in spaces that allow zeta or omega to reach zero or below.
+        """
+        fam = base.family
+        if fam is not None and not fam.uses_classical:
+            return cls(base, tuple(Dimension(*d) for d in fam.space_dims(base)))
+        dims = []
+        for ax in "xyz":
+            dims.append(Dimension(f"scaling.force_gain.{ax}", 0.3, 1.2))
+        for ax in _ROT_AXES:
+            dims.append(Dimension(f"scaling.rate_gain.{ax}", 0.3, 1.2))
+        for ax in "xyz":
+            dims.append(Dimension(f"translational.omega_n.{ax}", 0.5, 8.0))
+            dims.append(Dimension(f"translational.zeta.{ax}", 0.5, 2.0))
+            if base.translational.order == 3:
+                dims.append(Dimension(f"translational.omega_b.{ax}", 0.0, 3.0))
+        if base.tilt.enabled:
+            for ax in "xy":
+                dims.append(Dimension(f"tilt.omega_n.{ax}", 0.5, 10.0))
+                dims.append(Dimension(f"tilt.zeta.{ax}", 0.5, 2.0))
+            dims.append(Dimension("tilt.rate_limit", math.radians(1.0), math.radians(5.0)))
+            dims.append(Dimension("tilt.accel_limit", math.radians(10.0), math.radians(300.0)))
+        for ax in _ROT_AXES:
+            if base.rotational.order == 2:
+                dims.append(Dimension(f"rotational.omega_n.{ax}", 0.01, 5.0))
+                dims.append(Dimension(f"rotational.zeta.{ax}", 0.5, 12.0))
+            else:
+                dims.append(Dimension(f"rotational.omega_n.{ax}", 0.2, 5.0))
+        if base.fuzzy is not None:
+            dims.append(Dimension("fuzzy.k_max", 1.0, 2.0))
+        for i, ax in enumerate("xyz"):  # washout.scaling soft limit, where set
+            if math.isfinite(base.soft_limit[i]):
+                dims.append(Dimension(f"scaling.soft_limit.{ax}", 0.5, 20.0))
+        if fam is not None:
+            dims += [Dimension(*d) for d in fam.space_dims(base)]
+        return cls(base, tuple(dims))
+
+
+def _split(path: str) -> tuple[str, str, str | None]:
+    parts = path.split(".")
+    if len(parts) == 2:
+        return parts[0], parts[1], None
+    if len(parts) == 3:
+        return parts[0], parts[1], parts[2]
+    raise ParameterError(f"parameter path {path!r}: expected section.key or section.key.axis")

@@ -29,10 +29,10 @@ import numpy as np
 
 from washout._io import atomic_write_text
 from washout.errors import ParameterError
-from washout.fitness import FitnessProblem, FitnessResult, ParameterSpace
+from washout.fitness import FitnessProblem, FitnessResult
 from washout.optimize import DEFAULT_METHOD, FireworksOptimizer
 from washout.optimize._evaluate import PopulationEvaluator
-from washout.params import WashoutParams
+from washout.params import ParameterSpace, WashoutParams
 
 CHECKPOINT_KIND = "washout-optimize-checkpoint"
 
@@ -297,7 +297,7 @@ def embed(space: ParameterSpace, params: WashoutParams) -> np.ndarray:
     exactly second order; ``k_max`` 1, which is exactly no fuzzy gain; each first-order
     rotational axis as a second-order one with its fast pole at the first-order ``omega_n``).
     """
-    from washout.fitness import _index, _split
+    from washout.params import _index, _split
 
     d = params.to_dict()
     x = space.from_params(space.base)
