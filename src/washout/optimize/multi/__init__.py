@@ -11,12 +11,8 @@ This package only knows vectors, objective values and constraint values, nothing
   SMPSO and OMOPSO from jMetalPy: the optional ``compare`` extra).
 """
 
-from washout.optimize.multi._pareto import (
-    constrained_dominates,
-    constrained_rank,
-    dominates,
-    total_violation,
-)
+from washout.optimize.constraints import total_violation
+from washout.optimize.multi._pareto import constrained_dominates, constrained_rank, dominates
 from washout.optimize.multi.compare import ALGORITHMS, compare, run_algorithm
 from washout.optimize.multi.metrics import (
     evaluate_front,

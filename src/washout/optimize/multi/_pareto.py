@@ -14,30 +14,6 @@ from __future__ import annotations
 import numpy as np
 from moocore import hv_contributions, pareto_rank
 
-try:  # the single-objective helper's Deb rules, when present
-    from washout.optimize.constraints import total_violation as _shared_total_violation
-except ImportError:  # pragma: no cover - depends on the other module being written
-    _shared_total_violation = None
-
-
-def total_violation(G) -> np.ndarray:
-    """Total constraint violation ``sum_i max(0, g_i)`` per row, constraints written ``g <= 0``.
-
-    ``G`` of shape ``(n, n_con)`` or ``(n,)`` (one constraint per point). Delegates to
-    ``washout.optimize.constraints.total_violation`` when that module exists and agrees on shape.
-    """
-    G = np.asarray(G, dtype=float)
-    if G.ndim == 1:
-        G = G[:, None]
-    if _shared_total_violation is not None:
-        try:
-            out = np.asarray(_shared_total_violation(G), dtype=float)
-            if out.shape == (G.shape[0],):
-                return out
-        except Exception:  # noqa: BLE001 - fall back to our own definition
-            pass
-    return np.sum(np.maximum(G, 0.0), axis=1)
-
 
 def dominates(fa, fb) -> bool:
     """``True`` when ``fa`` Pareto-dominates ``fb`` (minimisation): nowhere worse, once better."""

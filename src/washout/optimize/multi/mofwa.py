@@ -75,6 +75,7 @@ import numpy as np
 from moocore import hv_contributions, is_nondominated
 
 from washout.errors import ParameterError
+from washout.optimize.constraints import total_violation
 from washout.optimize.multi._pareto import (
     constrained_rank,
     distance_truncate,
@@ -82,7 +83,6 @@ from washout.optimize.multi._pareto import (
     hv_truncate,
     normalise_by,
     select,
-    total_violation,
 )
 
 _EPS = np.finfo(float).eps
