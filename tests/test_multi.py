@@ -602,3 +602,22 @@ def test_missing_jmetal_gives_a_clear_error(monkeypatch):
             run_algorithm(algo, "zdt1", 200, 0)
         assert "\n" not in str(info.value)
     assert len(run_algorithm("random", "zdt1", 100, 0)) >= 1
+
+
+def test_plot_fronts_draws_each_algorithm_over_the_reference():
+    """plotting.plot_fronts: one panel per algorithm, its front's points and the reference front,
+    as the figure it returns (the CLI only saves it)."""
+    from washout.optimize.multi import get_problem
+    from washout.plotting import plot_fronts
+
+    problem = get_problem("zdt1")
+    fronts = {"a": [[0.0, 1.0], [0.5, 0.4], [1.0, 0.0]], "b": [[0.2, 0.6]]}
+    result = {"budget": 10, "algorithms": {k: {"front": v, "hv": {"median": 0.5}}
+                                           for k, v in fronts.items()}}
+    fig = plot_fronts(problem, result)
+    assert len(fig.axes) == 2
+    for ax, (name, F) in zip(fig.axes, fronts.items(), strict=True):
+        ref_line, front_line = ax.get_lines()
+        np.testing.assert_array_equal(np.column_stack(front_line.get_data()), F)
+        assert len(ref_line.get_xdata()) == len(problem.reference_front())
+        assert ax.get_title().endswith(f"{name}, median hv 0.500")

@@ -235,3 +235,24 @@ def test_tuning_runs_cmfwa_with_the_tuning_options():
     other = tune(_problem(), preset("improved"), options={**opts, "sigma0": 0.3}, **kw)
     assert default.history == given.history
     assert default.history != other.history
+
+
+def test_plot_tuning_front_draws_the_front_and_marks_the_chosen_points():
+    """plotting.plot_tuning_front: the front as a line in (motion, fidelity), one marker per
+    chosen point at its coordinates, on the axes given."""
+    import types
+
+    import matplotlib.pyplot as plt
+
+    from washout.plotting import plot_tuning_front
+
+    pts = [types.SimpleNamespace(motion=m, fidelity=f) for m, f in ((0.1, 9.0), (0.5, 4.0),
+                                                                   (2.0, 1.0))]
+    fig, ax = plt.subplots()
+    assert plot_tuning_front(pts, {"knee": 1, "fidelity": 2}, ax=ax) is fig
+    front, knee, best = ax.get_lines()
+    assert list(front.get_xdata()) == [0.1, 0.5, 2.0] and list(front.get_ydata()) == [9, 4, 1]
+    assert (knee.get_xdata()[0], knee.get_ydata()[0]) == (0.5, 4.0)
+    assert (best.get_xdata()[0], best.get_ydata()[0]) == (2.0, 1.0)
+    assert [t.get_text() for t in ax.texts] == ["knee", "fidelity"]
+    plt.close(fig)

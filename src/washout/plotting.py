@@ -239,3 +239,85 @@ def plot_row_metric(rows, scenarios, key, path, *, ylabel=None, ax=None):
         fig.tight_layout()
         save_figure(fig, path)
     return fig
+
+
+def plot_tuning_front(points, chosen, *, ax=None):
+    """The feasible Pareto front of ``washout optimize --pareto``: fidelity cost against motion
+    cost, with the chosen points marked.
+
+    Parameters
+    ----------
+    points : sequence
+        The front's points, each with ``motion`` (J_dis) and ``fidelity`` (J_err + J_err_der +
+        J_cor) attributes, in the order of the front.
+    chosen : dict
+        ``{label: index into points}`` of the points to mark.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw on; a new figure is made when ``None``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 5))
+    else:
+        fig = ax.figure
+    F = [(p.motion, p.fidelity) for p in points]
+    ax.plot([m for m, _ in F], [f for _, f in F], "o-", ms=4, color="C0",
+            label="feasible Pareto front")
+    for k, i in chosen.items():
+        m, f = F[i]
+        ax.plot(m, f, "s", ms=10, mfc="none", label=f"{k}")
+        ax.annotate(k, (m, f), textcoords="offset points", xytext=(6, 6), fontsize=8)
+    ax.set_xlabel("motion cost J_dis (platform displacement and angles)")
+    ax.set_ylabel("fidelity cost J_err + J_err_der + J_cor")
+    ax.set_title("washout tuning: perception fidelity against platform motion")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_fronts(problem, result: dict):
+    """The fronts of ``washout pareto``: one panel per algorithm (its seed-0 front over the
+    problem's reference front; 3-D axes for three objectives).
+
+    Parameters
+    ----------
+    problem : washout.optimize.multi.Problem
+        The test problem (``n_obj``, ``reference_front()``, ``name``).
+    result : dict
+        :func:`washout.optimize.multi.compare`'s result: ``budget`` and, per algorithm,
+        ``front`` and the ``hv`` median.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        A figure of its own (one axes per algorithm, so no ``ax`` argument).
+    """
+    ref = problem.reference_front()
+    names = list(result["algorithms"])
+    k = len(names)
+    three = problem.n_obj == 3
+    fig = plt.figure(figsize=(4.2 * k, 4.0))
+    for i, name in enumerate(names):
+        F = np.asarray(result["algorithms"][name]["front"], dtype=float).reshape(-1, problem.n_obj)
+        hv = result["algorithms"][name]["hv"]["median"]
+        if three:
+            ax = fig.add_subplot(1, k, i + 1, projection="3d")
+            ax.scatter(*ref.T, s=2, c="0.75", label="reference")
+            ax.scatter(*F.T, s=8, c="C0", label=name)
+            ax.set_zlabel("$f_3$")
+            ax.view_init(elev=25, azim=45)
+        else:
+            ax = fig.add_subplot(1, k, i + 1)
+            ax.plot(*ref[np.argsort(ref[:, 0])].T, ".", ms=2, c="0.7", label="reference")
+            ax.plot(*F.T, "o", ms=3, c="C0", label=name)
+        ax.set_xlabel("$f_1$")
+        ax.set_ylabel("$f_2$")
+        ax.set_title(f"({chr(97 + i)}) {name}, median hv {hv:.3f}", fontsize=9)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle(f"{problem.name}: {result['budget']} evaluations, front of seed 0", fontsize=10)
+    fig.tight_layout()
+    return fig

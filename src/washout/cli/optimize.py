@@ -216,7 +216,9 @@ def _run_multi(args, problem, start, out: Path, budget) -> int:
     front_csv = Path(f"{stem}-front.csv")
     _common.atomic_write_text(front_csv, "\n".join(lines) + "\n")
     plot = Path(f"{stem}-front.png")
-    _plot_front(res, chosen, plot)
+    from washout.plotting import plot_tuning_front, save_figure
+
+    save_figure(plot_tuning_front(res.points, chosen), plot)
     report = {
         "evaluations": res.nfev, "seed": res.seed, "elapsed_s": res.elapsed,
         "front": [{"fidelity": p.fidelity, "motion": p.motion, "stroke_used": p.stroke_used}
@@ -240,25 +242,3 @@ def _run_multi(args, problem, start, out: Path, budget) -> int:
         raise UsageError(f"--max-stroke {args.max_stroke}: no point of the front uses that "
                          f"little stroke (the front is written: {front_csv})")
     return 0
-
-
-def _plot_front(res, chosen, path):
-    import matplotlib.pyplot as plt
-
-    from washout.plotting import save_figure
-
-    F = [(p.motion, p.fidelity) for p in res.points]
-    fig, ax = plt.subplots(figsize=(7, 5))
-    ax.plot([m for m, _ in F], [f for _, f in F], "o-", ms=4, color="C0",
-            label="feasible Pareto front")
-    for k, i in chosen.items():
-        m, f = F[i]
-        ax.plot(m, f, "s", ms=10, mfc="none", label=f"{k}")
-        ax.annotate(k, (m, f), textcoords="offset points", xytext=(6, 6), fontsize=8)
-    ax.set_xlabel("motion cost J_dis (platform displacement and angles)")
-    ax.set_ylabel("fidelity cost J_err + J_err_der + J_cor")
-    ax.set_title("washout tuning: perception fidelity against platform motion")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    save_figure(fig, path)

@@ -70,7 +70,9 @@ def run(args) -> int:
         raise ParameterError(f"--seeds must be 1 to 1000, got {args.seeds}")
     result = compare(problem, names, args.budget, args.seeds, keep_fronts=bool(args.plot))
     if args.plot:
-        _plot(problem, result, args.plot)
+        from washout.plotting import plot_fronts, save_figure
+
+        save_figure(plot_fronts(problem, result), args.plot)
     if args.json:
         payload = {
             "problem": result["problem"],
@@ -110,39 +112,3 @@ def _table(result: dict) -> str:
     lines = [head, "  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True))]
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
     return "\n".join(lines)
-
-
-def _plot(problem, result: dict, path: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    ref = problem.reference_front()
-    names = list(result["algorithms"])
-    k = len(names)
-    three = problem.n_obj == 3
-    fig = plt.figure(figsize=(4.2 * k, 4.0))
-    for i, name in enumerate(names):
-        F = np.asarray(result["algorithms"][name]["front"], dtype=float).reshape(-1, problem.n_obj)
-        hv = result["algorithms"][name]["hv"]["median"]
-        if three:
-            ax = fig.add_subplot(1, k, i + 1, projection="3d")
-            ax.scatter(*ref.T, s=2, c="0.75", label="reference")
-            ax.scatter(*F.T, s=8, c="C0", label=name)
-            ax.set_zlabel("$f_3$")
-            ax.view_init(elev=25, azim=45)
-        else:
-            ax = fig.add_subplot(1, k, i + 1)
-            ax.plot(*ref[np.argsort(ref[:, 0])].T, ".", ms=2, c="0.7", label="reference")
-            ax.plot(*F.T, "o", ms=3, c="C0", label=name)
-        ax.set_xlabel("$f_1$")
-        ax.set_ylabel("$f_2$")
-        ax.set_title(f"({chr(97 + i)}) {name}, median hv {hv:.3f}", fontsize=9)
-        ax.legend(fontsize=7, loc="best")
-    fig.suptitle(f"{problem.name}: {result['budget']} evaluations, front of seed 0", fontsize=10)
-    fig.tight_layout()
-    from washout.plotting import save_figure
-
-    save_figure(fig, path)
