@@ -621,3 +621,21 @@ def test_plot_fronts_draws_each_algorithm_over_the_reference():
         np.testing.assert_array_equal(np.column_stack(front_line.get_data()), F)
         assert len(ref_line.get_xdata()) == len(problem.reference_front())
         assert ax.get_title().endswith(f"{name}, median hv 0.500")
+
+
+def test_minimize_multi_reads_bounds_as_minimize_does():
+    """One bounds dialect for both optimizers: scipy.optimize.Bounds gives the same run as the
+    pairs, and a bad box is refused with the single-objective optimizer's message."""
+    from scipy.optimize import Bounds
+
+    from washout.errors import ParameterError
+    from washout.optimize.multi import minimize_multi
+
+    def f(x):
+        return [x[0], 1 - x[0] + x[1] ** 2]
+
+    a = minimize_multi(f, [(0, 1), (0, 1)], n_obj=2, budget=200, seed=0)
+    b = minimize_multi(f, Bounds([0, 0], [1, 1]), n_obj=2, budget=200, seed=0)
+    np.testing.assert_array_equal(a.F, b.F)
+    with pytest.raises(ParameterError, match=r"low < high .* at index 1"):
+        minimize_multi(f, [(0, 1), (1, 0)], n_obj=2, budget=50, seed=0)

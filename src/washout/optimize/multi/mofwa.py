@@ -76,6 +76,7 @@ from moocore import hv_contributions, is_nondominated
 
 from washout.errors import ParameterError
 from washout.optimize.constraints import total_violation
+from washout.optimize.fireworks import _parse_bounds
 from washout.optimize.multi._pareto import (
     constrained_rank,
     distance_truncate,
@@ -182,12 +183,13 @@ def _check_options(options: dict | None) -> dict[str, Any]:
 
 
 def _check_bounds(bounds) -> np.ndarray:
-    b = np.asarray(bounds, dtype=float)
-    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
-        raise ParameterError(f"bounds must be a sequence of (low, high) pairs, got shape {b.shape}")
-    if not np.all(np.isfinite(b)) or np.any(b[:, 1] <= b[:, 0]):
-        raise ParameterError("bounds must be finite with low < high in every dimension")
-    return b
+    """(d, 2) array of the box: :func:`washout.optimize.fireworks._parse_bounds`' dialect
+    (pairs or ``scipy.optimize.Bounds``), its message, as a ParameterError."""
+    try:
+        lo, hi = _parse_bounds(bounds)
+    except ValueError as e:
+        raise ParameterError(str(e)) from None
+    return np.column_stack([lo, hi])
 
 
 @dataclasses.dataclass
