@@ -639,3 +639,23 @@ def test_minimize_multi_reads_bounds_as_minimize_does():
     np.testing.assert_array_equal(a.F, b.F)
     with pytest.raises(ParameterError, match=r"low < high .* at index 1"):
         minimize_multi(f, [(0, 1), (1, 0)], n_obj=2, budget=50, seed=0)
+
+
+def test_minimize_multi_front_does_not_depend_on_workers():
+    """workers: the population evaluated through a map (chunks in order) gives the same run as
+    in this process, constraints and shape checks included."""
+    from washout.errors import ParameterError
+    from washout.optimize.multi import minimize_multi
+
+    def fg(X):
+        return np.column_stack([X[:, 0], 1 - X[:, 0] + X[:, 1] ** 2]), 0.3 - X[:, :1]
+
+    kw = dict(n_obj=2, budget=300, seed=1, constraints="combined", vectorized=True)
+    a = minimize_multi(fg, [(0, 1), (0, 1)], **kw)
+    b = minimize_multi(fg, [(0, 1), (0, 1)], workers=map, **kw)
+    np.testing.assert_array_equal(a.X, b.X)
+    np.testing.assert_array_equal(a.G, b.G)
+    assert a.nfev == b.nfev and np.all(a.X[:, 0] >= 0.3)
+    with pytest.raises(ParameterError, match="returned shape"):
+        minimize_multi(lambda X: X[:, :1], [(0, 1)] * 2, n_obj=2, budget=10, vectorized=True,
+                       workers=map)

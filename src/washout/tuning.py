@@ -507,9 +507,11 @@ def knee_index(F: np.ndarray) -> int:
 
 def tune_pareto(problem: FitnessProblem, start: WashoutParams, *,
                 space: ParameterSpace | None = None, budget: int = DEFAULT_BUDGET,
-                seed: int = 0, options: dict | None = None) -> ParetoTuningResult:
+                seed: int = 0, options: dict | None = None,
+                workers=1) -> ParetoTuningResult:
     """The front of perception fidelity against motion cost, by S-MOFWA
-    (:mod:`washout.optimize.multi`), under the same constraints as :func:`tune`."""
+    (:mod:`washout.optimize.multi`), under the same constraints as :func:`tune`; ``workers``
+    as :func:`washout.optimize.multi.minimize_multi` (the front does not depend on it)."""
     from washout.optimize.multi import minimize_multi
     from washout.simulation import simulate
 
@@ -517,7 +519,8 @@ def tune_pareto(problem: FitnessProblem, start: WashoutParams, *,
     problem = dataclasses.replace(problem, space=space) if problem.space is not space else problem
     t0 = time.perf_counter()
     res = minimize_multi(problem.objectives_batch, space.bounds, n_obj=2, budget=budget,
-                         seed=seed, constraints="combined", vectorized=True, options=options)
+                         seed=seed, constraints="combined", vectorized=True, options=options,
+                         workers=workers)
     feasible = np.asarray(res.cv) <= 0
     if not res.success or not feasible.any():
         raise ParameterError(

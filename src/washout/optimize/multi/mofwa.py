@@ -75,6 +75,7 @@ import numpy as np
 from moocore import hv_contributions, is_nondominated
 
 from washout.errors import ParameterError
+from washout.optimize._evaluate import PopulationEvaluator
 from washout.optimize.constraints import total_violation
 from washout.optimize.fireworks import _parse_bounds
 from washout.optimize.multi._pareto import (
@@ -707,6 +708,7 @@ def minimize_multi(
     seed=None,
     constraints: Callable | None = None,
     vectorized: bool = False,
+    workers=1,
     callback: Callable | None = None,
     options: dict | None = None,
 ) -> MultiResult:
@@ -730,6 +732,11 @@ def minimize_multi(
         :mod:`washout.optimize`). Handled by Deb's (2000) constrained domination.
     vectorized : bool
         Whether ``fun`` and ``constraints`` take a batch.
+    workers : int or map-like callable
+        As :func:`washout.optimize.minimize`: ``1`` evaluates here; ``k > 1`` (``-1``: one per
+        CPU) in a pool of processes (``fun`` must be picklable), or through a callable
+        ``workers(func, iterable)``. The result does not depend on it (no random number is
+        drawn in an evaluation).
     callback : callable, optional
         ``callback(result)`` after each generation with the current :class:`MultiResult`;
         returning ``True`` stops the search.
@@ -746,28 +753,41 @@ def minimize_multi(
         raise ParameterError(
             f"constraints must be None, a callable or 'combined', got {constraints!r}"
         )
-    while not opt.done:
-        X = opt.ask()
-        if combined:
-            F, G = _combined(fun, X, vectorized, opt.n_obj)
-        else:
-            F = _batch(fun, X, vectorized, "fun", opt.n_obj)
-            G = None
-            if constraints is not None:
-                G = _batch(constraints, X, vectorized, "constraints", None)
-        if G is not None:
-            cv = total_violation(G)
-            for x, g in zip(X, G, strict=True):
-                G_of[x.tobytes()] = g
-        else:
-            cv = None
-        opt.tell(X, F, cv)
-        if G_of:  # keep the constraint values of archive and record members only
-            kept = (x.tobytes() for x in np.concatenate([opt._aX, opt._rX]))
-            G_of = {k: G_of[k] for k in kept if k in G_of}
-        if callback is not None and callback(_result(opt, G_of, constraints, "running")):
-            message = "stopped by callback"
-            break
+    pool = None
+    if workers != 1:  # the population in processes (or a map), then the same shape checks
+        pool = PopulationEvaluator(fun, constraints=constraints, vectorized=vectorized,
+                                   workers=workers)
+    try:
+        while not opt.done:
+            X = opt.ask()
+            if pool is not None:
+                F, G = pool(X)
+                F = _batch(lambda _, F=F: F, X, True, "fun", opt.n_obj)
+                if G is not None:
+                    G = _batch(lambda _, G=G: G, X, True, "constraints", None)
+            elif combined:
+                F, G = _combined(fun, X, vectorized, opt.n_obj)
+            else:
+                F = _batch(fun, X, vectorized, "fun", opt.n_obj)
+                G = None
+                if constraints is not None:
+                    G = _batch(constraints, X, vectorized, "constraints", None)
+            if G is not None:
+                cv = total_violation(G)
+                for x, g in zip(X, G, strict=True):
+                    G_of[x.tobytes()] = g
+            else:
+                cv = None
+            opt.tell(X, F, cv)
+            if G_of:  # keep the constraint values of archive and record members only
+                kept = (x.tobytes() for x in np.concatenate([opt._aX, opt._rX]))
+                G_of = {k: G_of[k] for k in kept if k in G_of}
+            if callback is not None and callback(_result(opt, G_of, constraints, "running")):
+                message = "stopped by callback"
+                break
+    finally:
+        if pool is not None:
+            pool.close()
     return _result(opt, G_of, constraints, message)
 
 
