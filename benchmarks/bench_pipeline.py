@@ -159,6 +159,58 @@ def bench_fitness(repeat, k=60):
         t_k, t_floor = paired(lambda: [fk.sums(p) for p in P],
                               lambda: [floor() for _ in range(k)], repeat)
         out.update(kernel_ms=1e3 * t_k / k, kernel_ratio_to_floor=t_k / t_floor)
+        out["breakdown_ms"] = fitness_breakdown(fk, P, repeat)
+    return out
+
+
+def fitness_breakdown(fk, P, repeat) -> dict:
+    """Where one evaluation's kernel time goes: each chunk kernel of the fused pass
+    (``kernels._fitness_pass``) run alone on the work arrays a full pass left (ms per
+    candidate, best of ``repeat``); ``ik_and_copies`` is the rest of the fused kernel (the
+    joint pose, the leg lengths and the gathering of the felt motion)."""
+    from washout import _judgekernel
+
+    def best(fn):
+        t = np.inf
+        for _ in range(repeat):
+            t0 = clock()
+            fn()
+            t = min(t, clock() - t0)
+        return 1e3 * t / len(P)
+
+    w = fk._work
+    pose, ff, fw, X, q, L, rot = w[0], w[4], w[5], w[6], w[7], w[8], w[9]
+    arrays = [kernels._washout_arrays(p, fk.dt) for p in P]
+
+    def cueing():
+        for coef, idx, pf, fz in arrays:
+            kernels._cueing_into(pf, idx, coef, fz, fk.f, fk.vr, np.zeros((coef.shape[0], 2)),
+                                 np.zeros(kernels._C_EXTRA), *w[:4], ff, fw, rot)
+
+    def util():
+        for _ in P:
+            kernels._util_update(q, L, np.zeros((2, 6)), np.zeros((2, 6)), 0, fk.dt, fk.lim,
+                                 fk.exc, fk.vel, fk.acc, np.zeros((6, 6)), np.array([np.inf]),
+                                 np.zeros(2, dtype=np.int64), False)
+
+    def perception():
+        for _ in P:
+            kernels._bank_columns(X, fk.pc, fk.pidx, np.zeros((fk.pc.shape[0], 2)), fk._Y)
+
+    def judge():
+        for _ in P:
+            j = _judgekernel.new_state()
+            kernels._fitness_chunk(fk.ref, fk.ref_felt, fk._Y, pose, fk.rest, fk.width, fk.dt,
+                                   j["f_a0"], j["f_b0"], j["f_s"], j["f_first"], j["f_last"],
+                                   j["f_prev"], 0)
+
+    fk.sums(P[0])
+    out = {"design": best(lambda: [kernels._washout_arrays(p, fk.dt) for p in P]),
+           "cueing": best(cueing), "utilisation": best(util), "perception": best(perception),
+           "fitness_sums": best(judge)}
+    total = best(lambda: [fk.sums(p) for p in P])
+    out["ik_and_copies"] = max(total - sum(out.values()), 0.0)
+    out["kernel_total"] = total
     return out
 
 
@@ -305,6 +357,9 @@ def main(argv=None):
     if "kernel_ms" in f:
         print(f"{'  fused kernel alone (FitnessKernel.sums), ms':58} {f['kernel_ms']:14.3f}")
         print(f"{'  fused kernel / the sosfilt floor':58} {f['kernel_ratio_to_floor']:13.2f}x")
+        parts = (f"{k} {v:.3f}" for k, v in f["breakdown_ms"].items() if k != "kernel_total")
+        print(f"  of which, ms: {', '.join(parts)}")
+        print(f"{'  Python around the kernel, ms':58} {f['ms_per_eval'] - f['kernel_ms']:14.3f}")
     if res["streaming_step"]:
         for k, v in res["streaming_step"]["us_per_sample"].items():
             print(f"{'streaming step with limiter and IK, ' + k:58} {v:11.2f} us <= 10 us")
