@@ -261,3 +261,18 @@ def test_a_row_that_cannot_be_simulated_is_named_and_left_out(tmp_path, monkeypa
     assert rep.table["skipped"][0]["name"] == "bad"
     assert any("bad could not be evaluated" in s and "unstable" in s
                for s in rep.table["summary"])
+
+
+@pytest.mark.parametrize("logy", [False, True])
+def test_convergence_figure_of_runs_that_never_were_feasible_is_drawn(tmp_path, logy):
+    # `washout report --input LAP --budget 30` on a log no run could make feasible: every
+    # best-so-far point is blanked to NaN, and the log x axis without data raised
+    # "Data cannot be log-scaled because all values are <= 0" after the figures before it.
+    from washout import plotting
+
+    runs = [{"nfev": [10, 20, 30], "best": [np.nan] * 3}]
+    fig = plotting.plot_convergence({"a (1 seeds)": runs}, logy=logy)
+    plotting.save_figure(fig, tmp_path / "c.png")
+    assert (tmp_path / "c.png").stat().st_size > 0
+    assert fig.axes[0].get_xlim() == (1.0, 30.0)
+    assert any("no finite value" in t.get_text() for t in fig.axes[0].texts)

@@ -159,7 +159,8 @@ def plot_convergence(traces, *, ax=None, title: str | None = None,
     else:
         fig = ax.figure
     nmax = max(int(np.max(r["nfev"])) for runs in traces.values() for r in runs)
-    grid = np.unique(np.geomspace(1, nmax, 200).astype(int))
+    grid = np.unique(np.geomspace(1, max(nmax, 1), 200).astype(int))
+    shown = positive = False
     for label, runs in traces.items():
         rows = []
         for r in runs:
@@ -175,9 +176,18 @@ def plot_convergence(traces, *, ax=None, title: str | None = None,
             q1, q3 = np.nanpercentile(Y, 25, axis=0), np.nanpercentile(Y, 75, axis=0)
         (line,) = ax.plot(grid, med, label=label)
         ax.fill_between(grid, q1, q3, color=line.get_color(), alpha=0.15, linewidth=0)
+        drawn = np.isfinite(med)
+        shown = shown or bool(drawn.any())
+        positive = positive or bool((med[drawn] > 0).any())
+    # The limits are set, not autoscaled: runs with no finite value (a tuning that never found a
+    # feasible point, blanked by the caller) leave no data, and a log axis without data fails.
     ax.set_xscale("log")
-    if logy:
+    ax.set_xlim(1, max(nmax, 2))
+    if logy and positive:
         ax.set_yscale("log")
+    if not shown:
+        ax.text(0.5, 0.5, "no finite value to draw (no run reached a feasible point?)",
+                transform=ax.transAxes, ha="center", va="center")
     ax.set_xlabel("evaluations")
     ax.set_ylabel(ylabel)
     if title:
