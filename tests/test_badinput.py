@@ -395,7 +395,8 @@ def test_logs_of_one_name_keep_apart(tmp_path):
 
 
 @pytest.mark.parametrize("second, needle", [
-    ("s,m/s2,m/s2,m/s2,rad/s,rad/s,rad/s", "got 's': a second header row (of units?)"),
+    # a row of units is read (and checked against the flags); a second row of names is not
+    ("time,surge,sway,heave,p,q,r", "got 'time': a second header row (of units?)"),
     ("2024-01-01T12:00:00.00,0,0,-9.8,0,0,0", "a date or clock time? give the time in seconds"),
     ("12:00:00.01,0,0,-9.8,0,0,0", "a date or clock time?"),
 ])

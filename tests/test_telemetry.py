@@ -562,3 +562,91 @@ def test_logged_attitude_sets_the_initial_attitude(tmp_path):
                                 angle_unit="deg"))
     assert tr.initial_attitude == pytest.approx((_m.radians(10), _m.radians(-2),
                                                  _m.radians(30)))
+
+
+# ------------------------------------------------------------------ spreadsheet and logger exports
+
+
+def _lap_rows(n=40, seed=3):
+    """Rows of a small lap log: time at 60 Hz, accelerations in g, rates in deg/s."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / 60.0
+    a = rng.normal(scale=0.5, size=(n, 3)) + [0.0, 0.0, -1.0]
+    w = rng.normal(scale=20.0, size=(n, 3))
+    return np.column_stack([t, a, w])
+
+
+def _lap_text(data, sep=",", comma=False, units=None):
+    def cell(v):
+        text = f"{v:.6f}"
+        return text.replace(".", ",") if comma else text
+    lines = [sep.join(["Time", "LongAccel", "LatAccel", "VertAccel", "RollRate", "PitchRate",
+                       "YawRate"])]
+    if units is not None:
+        lines.append(sep.join(units))
+    lines += [sep.join(cell(v) for v in row) for row in data]
+    return "\r\n".join(lines) + "\r\n"
+
+
+_LAP = CsvOptions(columns={"t": "Time", "fx": "LongAccel", "fy": "LatAccel", "fz": "VertAccel",
+                           "wx": "RollRate", "wy": "PitchRate", "wz": "YawRate"},
+                  accel_unit="g", rate_unit="deg/s")
+
+
+@pytest.mark.parametrize("sep", [";", "\t"])
+def test_decimal_commas_are_read_where_the_fields_are_not_comma_separated(tmp_path, sep):
+    # A European spreadsheet's CSV export: ';' between fields, ',' in the numbers. Refused
+    # before with "a decimal comma? write numbers with a decimal point", though unambiguous.
+    data = _lap_rows()
+    ref = _read_quiet(_write(tmp_path, _lap_text(data), "dot.csv"), _LAP)
+    got = _read_quiet(_write(tmp_path, _lap_text(data, sep, comma=True), "comma.csv"), _LAP)
+    assert got.n == ref.n == len(data)
+    np.testing.assert_array_equal(got.t, ref.t)
+    np.testing.assert_array_equal(got.specific_force, ref.specific_force)
+    np.testing.assert_array_equal(got.angular_velocity, ref.angular_velocity)
+    # the values themselves, from the rows written (g and deg/s to SI)
+    np.testing.assert_allclose(got.specific_force, np.round(data[:, 1:4], 6) * G, rtol=1e-12)
+    np.testing.assert_allclose(got.angular_velocity, np.radians(np.round(data[:, 4:], 6)),
+                               rtol=1e-12)
+
+
+def test_a_decimal_comma_in_a_comma_separated_file_is_still_refused(tmp_path):
+    text = HEADER + "\n" + '0,"0,5",0,-9.81,0,0,0\n' + _rest_rows(4, t0=0.01)
+    assert "decimal comma" in _error(tmp_path, text)
+
+
+@pytest.mark.parametrize("units", [
+    ["s", "G", "G", "G", "deg/s", "deg/s", "deg/s"],
+    ["[s]", "[g]", "[g]", "[g]", "[deg/s]", "[deg/s]", "[deg/s]"],
+    ["sec", "g", "g", "g", "\u00b0/s", "\u00b0/s", "\u00b0/s"],
+    ["", "G", "", "G", "deg/sec", "", ""],
+])
+def test_a_units_row_under_the_header_is_checked_and_skipped(tmp_path, units):
+    # Logger and game exports (MoTeC, Race Studio, sim dashboards) write the units under the
+    # header; this was refused as "a second header row (of units?): remove it".
+    data = _lap_rows()
+    ref = _read_quiet(_write(tmp_path, _lap_text(data), "plain.csv"), _LAP)
+    got = _read_quiet(_write(tmp_path, "\ufeff" + _lap_text(data, ";", True, units), "u.csv"),
+                      _LAP)
+    np.testing.assert_array_equal(got.specific_force, ref.specific_force)
+    np.testing.assert_array_equal(got.angular_velocity, ref.angular_velocity)
+    assert got.n == len(data)
+
+
+@pytest.mark.parametrize("col, unit, flag", [(1, "m/s^2", "--accel-unit m/s2"),
+                                             (3, "ft/s2", "--accel-unit ft/s2"),
+                                             (6, "rad/s", "--rate-unit rad/s"),
+                                             (0, "ms", "--time-unit ms")])
+def test_a_units_row_that_contradicts_the_options_names_the_flag(tmp_path, col, unit, flag):
+    # Read as the options say, a column in m/s^2 taken for g would be ten times too large.
+    units = ["s", "g", "g", "g", "deg/s", "deg/s", "deg/s"]
+    units[col] = unit
+    msg = _error(tmp_path, _lap_text(_lap_rows(), units=units), _LAP)
+    assert "line 2: the units row gives" in msg and msg.endswith(f"give {flag}"), msg
+
+
+def test_a_second_row_of_words_is_not_taken_for_units(tmp_path):
+    text = _lap_text(_lap_rows(), units=["time", "surge", "sway", "heave", "p", "q", "r"])
+    msg = _error(tmp_path, text, _LAP)
+    assert "line 2, column 'Time': expected a number, got 'time'" in msg
+    assert "second header row" in msg

@@ -293,7 +293,51 @@ def _sniff_delimiter(header_line: str) -> str:
     return best if counts[best] > 0 else ","
 
 
-_DECIMAL_COMMA = re.compile(r"[-+]?\d+,\d+")
+_DECIMAL_COMMA = re.compile(r"[-+]?\d*,\d+(?:[eE][-+]?\d+)?")
+
+#: Which unit table and flag each channel of a units row is checked against.
+_UNIT_KINDS = {"t": ("time_unit", TIME_UNITS), "fx": ("accel_unit", ACCEL_UNITS),
+               "fy": ("accel_unit", ACCEL_UNITS), "fz": ("accel_unit", ACCEL_UNITS),
+               "wx": ("rate_unit", RATE_UNITS), "wy": ("rate_unit", RATE_UNITS),
+               "wz": ("rate_unit", RATE_UNITS)}
+#: Spellings of units seen in exported logs' units rows, beyond :func:`_normalise_unit`'s.
+_UNIT_ALIASES = {"m/s/s": "m/s2", "ms-2": "m/s2", "ms2": "m/s2", "mps2": "m/s2",
+                 "ft/s/s": "ft/s2", "fps2": "ft/s2", "fts-2": "ft/s2", "gs": "g",
+                 "deg/s": "deg/s", "d/s": "deg/s", "dps": "deg/s", "rads-1": "rad/s",
+                 "rps": "rad/s", "\u00b5s": "us", "\u03bcs": "us", "\u00b0": "deg",
+                 "\u00b0/s": "deg/s"}
+
+
+def _unit_of(cell: str) -> str:
+    """A units-row cell as a unit key of the tables above ("[m/s^2]" -> "m/s2")."""
+    norm = _normalise_unit(cell.strip().strip("[]()"))
+    return _UNIT_ALIASES.get(norm, norm)
+
+
+def _check_units_row(cells, wanted, options: CsvOptions, where: str, lineno: int) -> bool:
+    """Whether ``cells`` (the first row after the header, with no number in it) is a row of
+    units: every channel read has an empty cell or a unit of its kind. Each unit given must
+    be the one the options read the column in, else the error names the flag to give."""
+    units = []
+    for key, (idx, _sign, label) in wanted.items():
+        cell = cells[idx].strip() if idx < len(cells) else ""
+        if not cell:
+            continue
+        kind, table = ("angle_unit", ANGLE_UNITS) if key.startswith("angle:") else \
+            _UNIT_KINDS[key]
+        unit = _unit_of(cell)
+        if unit not in table:
+            return False
+        units.append((kind, unit, label, cell))
+    if not units:
+        return False
+    for kind, unit, label, cell in units:
+        if unit != getattr(options, kind):
+            raise TrajectoryError(
+                f"{where}, line {lineno}: the units row gives {printable(cell, 20)!r} for column "
+                f"{printable(label, 60)!r}, which is read in {getattr(options, kind)} "
+                f"({_FLAG[kind]}): give {_FLAG[kind]} {unit}")
+    return True
 _DATE_TIME = re.compile(r"\d{4}-\d\d-\d\d|\d{1,2}:\d\d(:\d\d)?")
 
 
@@ -505,6 +549,9 @@ def _read_table(path: Path, options: CsvOptions):
     reader = csv.reader(lines, delimiter=delimiter)
     t_index = found["t"][0]
     width = _width(header)  # fields a row may have: the header's, or the first row's
+    # With ';' or tab between the fields a comma inside a number can only be a decimal comma
+    # (European spreadsheets write "0,5"); in a comma-separated file it is refused.
+    comma_decimal = delimiter != ","
     data_rows = 0
     while True:
         start = len(numbers)  # the row's first line is the next one the reader takes
@@ -520,6 +567,9 @@ def _read_table(path: Path, options: CsvOptions):
             raise TrajectoryError(
                 f"{where}, line {lineno}: a quoted field is not closed on its line (it runs on "
                 f"to line {numbers[-1]}): fix or remove the stray quote character")
+        if not row_lines and not any(_is_number(c) for c in cells if c.strip()) and \
+                _check_units_row(cells, wanted, options, where, lineno):
+            continue  # a units row under the header (exported logs), consistent with options
         if not row_lines:
             width = max(width, _width(cells))
         elif _width(cells) > width:
@@ -543,16 +593,20 @@ def _read_table(path: Path, options: CsvOptions):
             try:
                 value = float(cell)
             except ValueError:
-                hint = _cell_hint(cell, cells, key, first=not data_rows)
-                raise TrajectoryError(
-                    f"{where}, line {lineno}, column {printable(label, 60)!r}: expected a number, "
-                    f"got '{printable(cell, 40)}'{hint}") from None
+                if comma_decimal and _DECIMAL_COMMA.fullmatch(cell):
+                    cell = cell.replace(",", ".")
+                    value = float(cell)
+                else:
+                    hint = _cell_hint(cell, cells, key, first=not data_rows)
+                    raise TrajectoryError(
+                        f"{where}, line {lineno}, column {printable(label, 60)!r}: expected a "
+                        f"number, got '{printable(cell, 40)}'{hint}") from None
             if not math.isfinite(value):
                 raise TrajectoryError(
                     f"{where}, line {lineno}, column {label!r}: value is not finite ({cell!r})"
                 )
             rows[key].append(sign * value)
-        time_cells.append(cells[t_index].strip())
+        time_cells.append(cells[t_index].strip().replace(",", "."))
         data_rows += 1
     data = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
     decimals = [_decimals(c) for c in time_cells]
@@ -630,7 +684,11 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     path : str or os.PathLike
         The file (``-``: standard input). One header row; comment lines starting with ``#``
         and blank lines are skipped; an optional UTF-8 byte-order mark, whitespace around cells
-        and ``;`` or tab delimiters (detected from the header) are accepted.
+        and ``;`` or tab delimiters (detected from the header) are accepted; with ``;`` or tab,
+        decimal commas (``0,5``) too. A row of units directly under the header (every read
+        column's cell empty or a unit of its kind: ``s``, ``G``, ``m/s^2``, ``deg/s`` ...) is
+        skipped; a unit there that is not the one ``options`` reads the column in is an error
+        naming the flag to give.
     options : CsvOptions, optional
         Column mapping, units, gravity and angle handling; default :class:`CsvOptions()`.
     name : str, optional
