@@ -297,14 +297,44 @@ def test_non_uniform_time_is_resampled_by_linear_interpolation(tmp_path):
     lines = [HEADER] + [f"{a!r},{b!r},0,-9.8,0,0,{c!r}"
                         for a, b, c in zip(t.tolist(), fx.tolist(), wz.tolist(), strict=True)]
     path = _write(tmp_path, "\n".join(lines) + "\n")
-    with pytest.warns(UserWarning, match="resampled to 50 Hz") as rec:
-        tr = read_csv(path, CsvOptions(rate=50.0))
+    # onto a grid faster than the log (about 80 Hz): linear interpolation, exactly
+    with pytest.warns(UserWarning, match="resampled to 200 Hz") as rec:
+        tr = read_csv(path, CsvOptions(rate=200.0))
     assert sum("resampled" in str(w.message) for w in rec) == 1  # warned once
-    grid = np.arange(int(np.floor(t[-1] * 50 + 1e-9)) + 1) / 50.0
+    grid = np.arange(int(np.floor(t[-1] * 200 + 1e-9)) + 1) / 200.0
     np.testing.assert_allclose(tr.t, grid, atol=1e-12)
     np.testing.assert_allclose(tr.specific_force[:, 0], np.interp(grid, t, fx), atol=1e-12)
     np.testing.assert_allclose(tr.angular_velocity[:, 2], np.interp(grid, t, wz), atol=1e-12)
-    assert tr.rate == 50.0
+    assert tr.rate == 200.0
+    # onto a slower grid: the same slow signals (filtered below the new Nyquist frequency)
+    with pytest.warns(UserWarning, match="resampled to 50 Hz"):
+        slow = read_csv(path, CsvOptions(rate=50.0))
+    grid = np.arange(int(np.floor(t[-1] * 50 + 1e-9)) + 1) / 50.0
+    np.testing.assert_allclose(slow.t, grid, atol=1e-12)
+    inner = slice(3, -3)  # the FIR filter's edges
+    np.testing.assert_allclose(slow.specific_force[inner, 0], np.sin(3 * grid[inner]), atol=2e-3)
+    np.testing.assert_allclose(slow.angular_velocity[inner, 2], np.cos(2 * grid[inner]),
+                               atol=2e-3)
+
+
+def test_resampling_a_fast_log_onto_a_slower_grid_does_not_alias(tmp_path):
+    # A jittery 1 kHz log (timestamps of a UDP capture) onto the default 100 Hz grid: an 80 Hz
+    # vibration of 2 m/s^2 came out as a 20 Hz one of 1.97 m/s^2 (values picked off the
+    # interpolant), a cue the vehicle never had. The 0.5 Hz manoeuvre must stay as it is.
+    rng = np.random.default_rng(0)
+    t = np.arange(20_000) / 1000.0 + rng.uniform(-2e-4, 2e-4, 20_000)
+    fx = np.sin(2 * np.pi * 0.5 * t) + 2.0 * np.sin(2 * np.pi * 80.0 * t)
+    lines = [HEADER] + [f"{a:.6f},{b:.6f},0,-9.80665,0,0,0" for a, b in zip(t, fx, strict=True)]
+    with pytest.warns(UserWarning, match="resampled to 100 Hz"):
+        tr = read_csv(_write(tmp_path, "\n".join(lines) + "\n"))
+    assert tr.rate == pytest.approx(100.0)
+    f = tr.specific_force[:, 0]
+    spectrum = np.abs(np.fft.rfft(f - f.mean())) * 2 / f.size
+    freqs = np.fft.rfftfreq(f.size, tr.dt)
+    assert spectrum[np.abs(freqs - 20.0) < 0.2].max() < 0.01  # was 1.97
+    assert spectrum[np.abs(freqs - 0.5) < 0.1].max() == pytest.approx(1.0, abs=0.01)
+    inner = slice(20, -20)
+    np.testing.assert_allclose(f[inner], np.sin(2 * np.pi * 0.5 * tr.t[inner]), atol=0.03)
 
 
 def test_rounded_timestamps_keep_their_own_rate(tmp_path):

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy import signal
 
 from washout._io import atomic_write_text
 from washout._validate import printable
@@ -238,7 +239,11 @@ def resample(t, *arrays, rate: float):
     -------
     tuple
         ``(t_uniform, *resampled)``: ``t_uniform = t[0] + k / rate`` for every ``k`` with
-        ``t_uniform <= t[-1]`` (to 1e-9 of a step), and each array interpolated there.
+        ``t_uniform <= t[-1]`` (to 1e-9 of a step), and each array interpolated there. Where
+        the grid is slower than the record (its median step), the arrays are interpolated onto
+        a grid ``m`` times as fast and decimated by :func:`scipy.signal.resample_poly` (its
+        zero-phase Kaiser FIR low-pass at the new Nyquist frequency), so that what lies above
+        it does not alias into the cues.
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
@@ -260,6 +265,16 @@ def resample(t, *arrays, rate: float):
         )
     tu = t[0] + np.arange(n) / rate
     tu[-1] = min(tu[-1], t[-1])  # guard the last point against rounding past the end
+    # Fewer samples than the record has (a jittery 1 kHz log onto 100 Hz): picking values off
+    # the interpolant aliases whatever lies above the new Nyquist frequency (a 80 Hz vibration
+    # came out as a 20 Hz one of the same amplitude). Interpolate onto a grid ``m`` times finer,
+    # at least as fast as the record, and decimate it through a low-pass FIR filter instead.
+    m = int(math.ceil(1.0 / (float(np.median(np.diff(t))) * rate) - 1e-6))
+    m = max(1, min(m, MAX_RESAMPLED // n))  # the fine grid is bounded as the output is
+    fine = tu
+    if m > 1:
+        fine = t[0] + np.arange(m * (n - 1) + 1) / (m * rate)
+        fine[-1] = min(fine[-1], t[-1])
     out = [tu]
     for i, a in enumerate(arrays):
         a = np.asarray(a, dtype=float)
@@ -267,10 +282,11 @@ def resample(t, *arrays, rate: float):
             raise TrajectoryError(
                 f"expected array {i} of shape ({t.size},) or ({t.size}, k), got shape {a.shape}"
             )
-        if a.ndim == 1:
-            out.append(np.interp(tu, t, a))
-        else:
-            out.append(np.column_stack([np.interp(tu, t, a[:, j]) for j in range(a.shape[1])]))
+        cols = a.reshape(t.size, -1)
+        res = np.column_stack([np.interp(fine, t, cols[:, j]) for j in range(cols.shape[1])])
+        if m > 1:
+            res = signal.resample_poly(res, 1, m, axis=0, padtype="line")[:n]
+        out.append(res[:, 0] if a.ndim == 1 else res)
     return tuple(out)
 
 
@@ -720,8 +736,9 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     Time is uniform when every sample lies within half the last decimal the file wrote (plus
     :data:`~washout.trajectory.UNIFORM_RTOL`) of a straight line; such a file keeps its own rate
     and is snapped onto the line (so a 60 Hz log written with 3 decimals stays 60 Hz). Otherwise
-    every channel is linearly interpolated onto ``t[0] + k / options.rate``. Rates derived from
-    angles are computed on the uniform grid, after unwrapping roll and yaw.
+    every channel is linearly interpolated onto ``t[0] + k / options.rate`` (low-pass filtered
+    below the new Nyquist frequency where that grid is slower than the log: :func:`resample`).
+    Rates derived from angles are computed on the uniform grid, after unwrapping roll and yaw.
     """
     options = CsvOptions() if options is None else options
     if not isinstance(options, CsvOptions):
@@ -806,7 +823,8 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
         t_new, *arrays = resample(t, *arrays, rate=options.rate)
         warnings.warn(
             f"{where}: time steps are not uniform ({d.min() * 1e3:.4g} to {d.max() * 1e3:.4g} "
-            f"ms); resampled to {options.rate:g} Hz by linear interpolation",
+            f"ms); resampled to {options.rate:g} Hz by linear interpolation"
+            f"{' and an anti-alias filter' if np.median(d) * options.rate < 1 - 1e-6 else ''}",
             stacklevel=2,
         )
         t, acc, rates = t_new, arrays[0], arrays[1]
