@@ -298,3 +298,22 @@ def test_no_envelope_option_and_the_envelope_column(tmp_path, capsys):
     # the commanded motion's utilisation is the same; the limited one is the enveloped one
     assert d_off["utilisation"]["commanded"] == d["utilisation"]["commanded"]
     assert d["utilisation"]["limited"] != d_off["utilisation"]["limited"]
+
+
+def test_a_log_that_starts_mid_manoeuvre_is_named_as_why_the_limiter_acts(tmp_path, capsys):
+    # A lap cut mid-corner: every filter starts in the first sample's steady state (a yaw
+    # offset of rate / omega_b, a tilt of asin(f / g)), held beyond the platform's limits, so
+    # the limiter acted on 2000 of 2000 samples and the warning blamed the parameters alone.
+    t = np.arange(2000) / 100.0
+    rows = ["t,fx,fy,fz,wx,wy,wz"] + [f"{x:.2f},4.9,3.0,-9.80665,0,0,0.5" for x in t]
+    log = tmp_path / "mid.csv"
+    log.write_text("\n".join(rows) + "\n")
+    assert main(["simulate", "--input", str(log), "--json"]) == 0
+    err = capsys.readouterr().err
+    assert "limiter pulled the pose back on 2000 of 2000 samples" in err
+    assert "acts from the first sample, where the log is not at rest" in err
+    assert "angular velocity 0.5 rad/s" in err and len(err.strip().splitlines()) == 1
+    # a manoeuvre that starts at rest: the parameters are to blame, nothing about the start
+    assert main(["simulate", "--scenario", "braking", "--json"]) == 0
+    err = capsys.readouterr().err
+    assert "limiter pulled the pose back" in err and "first sample" not in err

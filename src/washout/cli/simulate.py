@@ -11,7 +11,7 @@ import numpy as np
 
 from washout import _io
 from washout.cli import UsageError, _common
-from washout.conventions import DOF_NAMES, POSE_NAMES
+from washout.conventions import DOF_NAMES, F_REST, POSE_NAMES
 
 
 def register(sub) -> None:
@@ -109,7 +109,8 @@ def run(args) -> int:
         warnings.warn(
             f"the safety limiter pulled the pose back on {res.limiter_acted} of {traj.n} samples "
             f"(platform {platform.name}): these parameters ask for more than it can do; "
-            "the perception figures are of the limited motion", stacklevel=1)
+            f"the perception figures are of the limited motion{_mid_manoeuvre(traj, first_acted)}",
+            stacklevel=1)
     summary = summary_dict(res)
     _common.refuse_non_finite(summary, what)
     if out_png:
@@ -124,6 +125,23 @@ def run(args) -> int:
             if path:
                 print(f"{label}: {path}")
     return 0
+
+
+def _mid_manoeuvre(traj, first_acted) -> str:
+    """Why the limiter acts from the very first sample, when the input there is not at rest:
+    every filter starts in the steady state of the first sample (:mod:`washout.cueing`), which
+    for a log cut mid-corner or mid-braking is a pose held beyond the platform's limits."""
+    if not first_acted or first_acted[0][0] > traj.t[0]:
+        return ""
+    f, w = traj.specific_force[0], traj.angular_velocity[0]
+    df = float(np.linalg.norm(f - F_REST))
+    dw = float(np.linalg.norm(w))
+    if df < 0.5 and dw < 0.05:  # near rest: the parameters alone are to blame
+        return ""
+    return (f"; it acts from the first sample, where the log is not at rest (specific force "
+            f"{df:.3g} m/s^2 from rest, angular velocity {dw:.3g} rad/s): the filters start in "
+            "that input's steady state, as if it had been held forever; a log that starts "
+            "mid-manoeuvre is best cut to start at rest")
 
 
 def summary_dict(res) -> dict:
