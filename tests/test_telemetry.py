@@ -680,3 +680,40 @@ def test_a_second_row_of_words_is_not_taken_for_units(tmp_path):
     msg = _error(tmp_path, text, _LAP)
     assert "line 2, column 'Time': expected a number, got 'time'" in msg
     assert "second header row" in msg
+
+
+def test_parse_mapping_reads_column_names_with_commas_in_double_quotes():
+    assert parse_mapping('t="_totl,time",fz=-"Nz,load", fx = " Nx,load "') == {
+        "t": "_totl,time", "fz": "-Nz,load", "fx": "Nx,load"}
+    assert parse_mapping('fy="-Ny,load"') == {"fy": "-Ny,load"}
+    for bad, expect in [('t="_totl,time', "not closed"), ('t=a"b"c', "double quotes around"),
+                        ('t=""', "double quotes around"), ("t=_totl,time", 'goes in double')]:
+        with pytest.raises(TrajectoryError, match=expect):
+            parse_mapping(bad)
+
+
+def test_an_xplane_data_txt_is_read(tmp_path):
+    # X-Plane's Data.txt: '|' between padded fields, a comma inside every name, a '|' closing
+    # each row; load factors in g (Nz +1 at rest, z up). No ',' / ';' / tab sniffing read it,
+    # and --columns could not name a column with a comma.
+    rng = np.random.default_rng(5)
+    n = 60
+    t = np.arange(n) * 0.04
+    nx, ny, nz = rng.normal(0, 0.1, n), rng.normal(0, 0.1, n), 1 + rng.normal(0, 0.1, n)
+    p, q, r = rng.normal(0, 0.2, (3, n))
+    head = "   _real,_time|   _totl,_time|   Nx,load|   Ny,load|   Nz,load|   P,rad/s|" \
+           "   Q,rad/s|   R,rad/s|"
+    rows = [head] + ["|".join(f"{v:10.5f}" for v in (a + 100, a, *row)) + "|"
+                     for a, *row in zip(t, nx, ny, nz, p, q, r, strict=True)]
+    path = _write(tmp_path, "\n".join(rows) + "\n", "Data.txt")
+    cols = parse_mapping('t="_totl,_time",fx="Nx,load",fy="Ny,load",fz=-"Nz,load",'
+                         'wx="P,rad/s",wy="Q,rad/s",wz="R,rad/s"')
+    tr = _read_quiet(path, CsvOptions(columns=cols, accel_unit="g"))
+    np.testing.assert_allclose(tr.t, t, atol=1e-12)
+    np.testing.assert_allclose(tr.specific_force, np.round(np.column_stack([nx, ny, -nz]), 5)
+                               * G, rtol=1e-12)
+    np.testing.assert_allclose(tr.angular_velocity, np.round(np.column_stack([p, q, r]), 5),
+                               rtol=1e-12)
+    # the unquoted name: the message says how to write it
+    msg = _error(tmp_path, "\n".join(rows) + "\n", CsvOptions(columns={"t": "_totl"}))
+    assert "does not have" in msg and "double quotes" in msg, msg

@@ -198,18 +198,32 @@ def parse_mapping(text: str) -> dict[str, str]:
 
     Only the syntax is checked here (the names are checked by :class:`CsvOptions`): items are
     separated by commas, each is ``NAME=COLUMN`` with both sides non-empty after stripping
-    whitespace, and no name appears twice. An empty string gives an empty mapping.
+    whitespace, and no name appears twice. An empty string gives an empty mapping. A column
+    whose name holds a comma (X-Plane's ``Data.txt``: ``_totl,time``) is given in double
+    quotes: ``t="_totl,time",fz=-"Nz,load"``.
     """
     if not isinstance(text, str):
         raise TrajectoryError(f"expected a mapping string like 't=Time,fx=ax', got {text!r}")
     result: dict[str, str] = {}
     if not text.strip():
         return result
-    for i, item in enumerate(text.split(","), start=1):
+    items, quoted, start = [], False, 0
+    for j, ch in enumerate(text):
+        if ch == '"':
+            quoted = not quoted
+        elif ch == "," and not quoted:
+            items.append(text[start:j])
+            start = j + 1
+    items.append(text[start:])
+    if quoted:
+        raise TrajectoryError(f"mapping {text!r}: a double quote is not closed (a column name "
+                              'with a comma is written NAME="COL,UMN")')
+    for i, item in enumerate(items, start=1):
         if "=" not in item:
             raise TrajectoryError(
                 f"bad mapping item {i} {item.strip()!r} in {text!r}: expected NAME=COLUMN "
-                "(e.g. t=Timestamp,fx=accSurge)"
+                "(e.g. t=Timestamp,fx=accSurge; a column name with a comma goes in double "
+                'quotes: t="_totl,time")'
             )
         key, value = (s.strip() for s in item.split("=", 1))
         if not key or not value:
@@ -217,6 +231,13 @@ def parse_mapping(text: str) -> dict[str, str]:
                 f"bad mapping item {i} {item.strip()!r} in {text!r}: both NAME and COLUMN of "
                 "NAME=COLUMN must be non-empty"
             )
+        sign = "-" if value.startswith('-"') else ""
+        if len(value) - len(sign) >= 2 and value[len(sign)] == '"' and value.endswith('"'):
+            value = sign + value[len(sign) + 1:-1].strip()
+        if '"' in value or not value.strip():
+            raise TrajectoryError(
+                f"bad mapping item {i} {item.strip()!r} in {text!r}: expected NAME=COLUMN or "
+                'NAME="COLUMN" (double quotes around the whole column name)')
         if key in result:
             raise TrajectoryError(f"name {key!r} appears twice in mapping {text!r}")
         result[key] = value
@@ -304,7 +325,9 @@ def _lines(text: str, numbers: list[int]):
 
 
 def _sniff_delimiter(header_line: str) -> str:
-    counts = {d: header_line.count(d) for d in (",", ";", "\t")}
+    """The most frequent of ``; tab | ,`` in the header (``,`` if none); a tie goes to the
+    first of them, since commas appear inside names (X-Plane's ``_totl,time|  Nz,load|``)."""
+    counts = {d: header_line.count(d) for d in (";", "\t", "|", ",")}
     best = max(counts, key=counts.get)
     return best if counts[best] > 0 else ","
 
@@ -389,7 +412,8 @@ def parse_header(line: str, *, source: str, delimiter: str | None = None) -> lis
     source : str
         Where the line comes from, for messages, e.g. ``"log.csv, line 3"`` or ``"stdin, line 1"``.
     delimiter : str, optional
-        ``,``, ``;`` or tab; default: the one of these the line holds most of (``,`` if none).
+        ``,``, ``;``, tab or ``|``; default: the one of these the line holds most of (``,`` if
+        none; a tie is not given to ``,``, which appears inside names).
 
     Returns
     -------
@@ -487,6 +511,9 @@ def _resolve_columns(header, options: CsvOptions, where: str):
             )
         return (hits[0], sign, names[hits[0]]) if hits else None
 
+    quote_hint = ('; a column name with a comma is given in double quotes, e.g. '
+                  f'--columns \'t="{printable(next(h for h in names if "," in h), 40)}"\''
+                  if any("," in h for h in names) else "")
     found: dict[str, tuple[int, float, str]] = {}
     for key in CANONICAL:
         if key in options.columns:
@@ -494,7 +521,7 @@ def _resolve_columns(header, options: CsvOptions, where: str):
             if hit is None:
                 raise TrajectoryError(
                     f"{where}: --columns maps {key} to {options.columns[key]!r}, which the file "
-                    f"does not have (the file has: {shown})"
+                    f"does not have (the file has: {shown}){quote_hint}"
                 )
         else:
             hit = lookup(key, key, False)
@@ -508,7 +535,7 @@ def _resolve_columns(header, options: CsvOptions, where: str):
         if hit is None:
             raise TrajectoryError(
                 f"{where}: --angles maps {key} to {column!r}, which the file does not have "
-                f"(the file has: {shown})"
+                f"(the file has: {shown}){quote_hint}"
             )
         angles[key] = hit
 
@@ -700,7 +727,7 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     path : str or os.PathLike
         The file (``-``: standard input). One header row; comment lines starting with ``#``
         and blank lines are skipped; an optional UTF-8 byte-order mark, whitespace around cells
-        and ``;`` or tab delimiters (detected from the header) are accepted; with ``;`` or tab,
+        and ``;``, tab or ``|`` delimiters (detected from the header) are accepted; with those,
         decimal commas (``0,5``) too. A row of units directly under the header (every read
         column's cell empty or a unit of its kind: ``s``, ``G``, ``m/s^2``, ``deg/s`` ...) is
         skipped; a unit there that is not the one ``options`` reads the column in is an error

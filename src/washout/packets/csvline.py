@@ -39,9 +39,10 @@ def read_header(line) -> tuple[str, dict[str, int]]:
     """A header line -> ``(delimiter, {name: column})`` for the DOF and ``t``/``seq``.
 
     Read exactly as ``washout simulate`` reads a CSV header: :func:`washout.telemetry.parse_header`
-    (UTF-8 byte-order mark dropped, delimiter ``,`` ``;`` or tab sniffed, a header of numbers or
-    a column named twice refused) and :func:`washout.telemetry.channel_columns` (exact name,
-    then any case). ``t`` (or ``time``) and ``seq`` are optional; other columns are ignored.
+    (UTF-8 byte-order mark dropped, delimiter ``,`` ``;`` tab or ``|`` sniffed, a header of
+    numbers or a column named twice refused) and :func:`washout.telemetry.channel_columns`
+    (exact name, then any case). ``t`` (or ``time``) and ``seq`` are optional; other columns
+    are ignored.
     """
     if isinstance(line, bytes):
         line = line.decode("utf-8", errors="replace")
