@@ -85,6 +85,22 @@ def test_infeasible_tuning_names_the_binding_constraints_and_the_options(tmp_pat
     assert "binding constraints" in printed and "st5_capacity: leg" in printed
 
 
+def test_validate_on_a_log_tuned_on_is_refused(tmp_path, capsys):
+    # `optimize --input lap.csv --validate lap.csv` (or a copy of it) printed "validation lap
+    # (not tuned on)" for the very samples it was tuned on
+    a = tmp_path / "lap.csv"
+    write_csv(a, scenario("step", rate=25.0))
+    (tmp_path / "copy.csv").write_text(a.read_text())
+    out = tmp_path / "t.toml"
+    for held in (a, tmp_path / "copy.csv"):
+        code = main(["optimize", "--input", str(a), "--budget", "40", "--validate", str(held),
+                     "--out", str(out)])
+        err = capsys.readouterr().err
+        assert code == 2 and not out.exists()
+        assert err.startswith("washout: error: --validate ") and "which is tuned on" in err
+        assert len(err.strip().splitlines()) == 1
+
+
 def test_validate_is_refused_with_multi(tmp_path, capsys):
     a = tmp_path / "a.csv"
     write_csv(a, scenario("step", rate=25.0))

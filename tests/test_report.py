@@ -230,8 +230,27 @@ def test_report_on_logs_trains_on_them_and_holds_the_last_out(tmp_path, capsys, 
     assert code == 0, captured.err
     table = json.loads(captured.out)
     assert table["training"] == ["braking"]
-    assert table["out_of_sample"] == ["step", "white-noise", "braking (built-in)",
-                                      "lane-change", "low-amplitude", "paper"]
+    # the built-in braking at 20 Hz is the log tuned on, sample for sample: not out of sample
+    assert table["out_of_sample"] == ["step", "white-noise", "lane-change", "low-amplitude",
+                                      "paper"]
+
+
+def test_report_refuses_a_held_out_log_that_is_tuned_on(tmp_path, capsys):
+    # `report --input lap.csv --input lap.csv` (or a copy) tuned on the lap and reported it
+    # as out of sample
+    from washout.telemetry import write_csv
+
+    a = tmp_path / "a.csv"
+    write_csv(a, scenario("step", rate=20.0))
+    (tmp_path / "copy.csv").write_text(a.read_text())
+    for second in (a, tmp_path / "copy.csv"):
+        code = main(["report", "--input", str(a), "--input", str(second), "--rate", "20",
+                     "--budget", "20", "--seeds", "1", "--no-figures", "--out",
+                     str(tmp_path / "r")])
+        err = capsys.readouterr().err
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+        assert "--input (held out)" in err and "which is tuned on" in err
+    assert not (tmp_path / "r" / "table.json").exists()
 
 
 @pytest.mark.parametrize("argv, needle", [

@@ -241,6 +241,28 @@ def check_workers(workers: int) -> int:
     return workers
 
 
+def same_samples(a: Trajectory, b: Trajectory) -> bool:
+    """Whether two trajectories hold the same samples (time from their start, channels)."""
+    import numpy as np
+
+    return a.n == b.n and np.array_equal(a.channels(), b.channels()) and \
+        np.array_equal(a.t - a.t[0], b.t - b.t[0])
+
+
+def check_held_out(trained: list, held_out: list, option: str) -> None:
+    """Refuse a held-out trajectory that is one tuned on (the same samples: the same file given
+    twice, or a copy), which would be reported as out of sample."""
+    from washout._validate import printable
+
+    for h in held_out:
+        for t in trained:
+            if same_samples(h, t):
+                raise UsageError(
+                    f"{option} {printable(h.name, 100)}: the same samples as "
+                    f"{printable(t.name, 100)}, which is tuned on, so it would be scored as out "
+                    "of sample without being so; hold out another log")
+
+
 def check_distinct(outputs: dict, inputs: dict) -> None:
     """Refuse two outputs naming the same file, or an output that would replace an input
     (``{option: path or None}`` each; links followed)."""

@@ -92,6 +92,7 @@ def run(args) -> int:
             raise UsageError("--validate scores one tuned set: use it without --multi")
         validation = _common.load_trajectories(
             argparse.Namespace(**{**vars(args), "scenario": None, "input": args.validate}))
+        _common.check_held_out(trajectories, validation, "--validate")
     problem = FitnessProblem(trajectories, platform)
     if args.multi:
         return _run_multi(args, problem, start, out, budget)

@@ -69,6 +69,14 @@ def run(args) -> int:
         training = logs
     else:
         training, oos = rp.default_trajectories(args.rate, logs, args.holdout)
+        # out of sample means not tuned on: a held-out log that is a training one (the same
+        # file twice, a copy) is refused; a built-in equal to a training log (a log written
+        # from it) is left out, as the training scenario is above
+        held = [t for t in oos if any(t is log for log in logs or ())]
+        _common.check_held_out(training, held, "--input (held out)")
+        oos = [t for t in oos
+               if any(t is h for h in held) or not any(_common.same_samples(t, r)
+                                                       for r in training)]
     platform = _common.platform_from_args(args)
     evals = sum(r.budget(budget) for r in rp.row_specs() if r.tuned_from is not None)
     bar, update = _common.progress_bar(args, evals * seeds, desc="tuning")
