@@ -433,9 +433,29 @@ def test_bad_cells_name_line_and_column(tmp_path, cell, expect):
 
 
 def test_time_going_backwards(tmp_path):
-    text = HEADER + "\n0,0,0,-9.8,0,0,0\n# gap\n0.02,0,0,-9.8,0,0,0\n0.01,0,0,-9.8,0,0,0\n"
+    # more than a few steps back: a clock reset or a second recording, named, not sorted
+    text = HEADER + "\n" + _rest_rows(10) + "# gap\n0.1,0,0,-9.8,0,0,0\n0.0,0,0,-9.8,0,0,0\n"
     msg = _error(tmp_path, text)
-    assert "line 5: time goes backwards" in msg and "0.01 after 0.02 on line 4" in msg
+    assert "line 14: time goes backwards" in msg and "0 after 0.1 on line 13" in msg
+    assert "split the file at line 14" in msg
+
+
+def test_rows_a_few_steps_out_of_order_are_sorted(tmp_path):
+    # A 60 Hz lap export with jittered logger timestamps: one row stamped before the row
+    # above it refused the whole lap ("time goes backwards"), and the user had to edit it.
+    t = np.arange(40) / 60.0
+    fx = np.sin(4 * t)
+    order = list(range(40))
+    order[10], order[11] = 11, 10   # one pair swapped (a packet received late)
+    order[20:23] = [22, 20, 21]     # one row two steps early
+    rows = [f"{t[k]:.5f},{float(fx[k])!r},0,-9.81,0,0,0" for k in order]
+    path = _write(tmp_path, HEADER + "\n" + "\n".join(rows) + "\n")
+    with pytest.warns(UserWarning, match=r"2 row\(s\) out of time order \(at most 33.3 ms back; "
+                                          r"first on line 13\)"):
+        tr = read_csv(path)
+    assert tr.n == 40
+    np.testing.assert_allclose(tr.t, t, atol=1e-5)
+    np.testing.assert_array_equal(tr.specific_force[:, 0], fx)
 
 
 def test_short_row(tmp_path):

@@ -79,6 +79,10 @@ MAX_CSV_BYTES = 500_000_000
 #: Fastest plausible sample rate of a log, Hz (a warning beyond it: the time unit is probably
 #: too small, e.g. a log in s read with --time-unit ms); the fastest loop ``washout`` runs.
 MAX_PLAUSIBLE_SAMPLE_RATE = 10_000.0
+#: Rows out of time order by at most this many median steps are sorted (the jitter of a
+#: logger's or a UDP capture's timestamps, a packet received late); a longer way back is a
+#: clock reset or two recordings in one file, an error that names the line to split at.
+MAX_REORDER_STEPS = 5
 #: Largest Euler angle, rad (1.6e5 turns of an unwrapped yaw; trigonometry stays exact to 1e-10).
 MAX_ANGLE = 1e6
 
@@ -776,15 +780,30 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     t = data["t"] * TIME_UNITS[options.time_unit]
     _check_limits(data, options, lines, found, angles, where)
 
-    # time: duplicates dropped, backwards is an error
+    # time: rows a few steps out of order sorted, a longer way back is an error, duplicates
+    # dropped
     steps = np.diff(t)
     back = np.flatnonzero(steps < 0)
     if back.size:
-        i = int(back[0]) + 1
-        raise TrajectoryError(
-            f"{where}, line {lines[i]}: time goes backwards ({printable(found['t'][2])} = "
-            f"{data['t'][i]:g} after {data['t'][i - 1]:g} on line {lines[i - 1]})"
-        )
+        forward = steps[steps > 0]
+        typical = float(np.median(forward)) if forward.size else 0.0
+        worst = int(back[np.argmin(steps[back])])
+        if -steps[worst] > MAX_REORDER_STEPS * typical:
+            i = worst + 1
+            raise TrajectoryError(
+                f"{where}, line {lines[i]}: time goes backwards ({printable(found['t'][2])} = "
+                f"{data['t'][i]:g} after {data['t'][i - 1]:g} on line {lines[i - 1]}), more "
+                f"than {MAX_REORDER_STEPS} steps of the log: a clock reset or a second "
+                f"recording? split the file at line {lines[i]}")
+        order = np.argsort(t, kind="stable")
+        warnings.warn(
+            f"{where}: {back.size} row(s) out of time order (at most "
+            f"{-steps[worst] * 1e3:.3g} ms back; first on line {lines[int(back[0]) + 1]}): "
+            "sorted by time", stacklevel=2)
+        t, lines = t[order], lines[order]
+        data = {k: v[order] for k, v in data.items()}
+        decimals = [decimals[j] for j in order]
+        steps = np.diff(t)
     if t.size < MIN_SAMPLES:
         raise TrajectoryError(
             f"{where}: fewer than {MIN_SAMPLES} samples (got {t.size} data "
