@@ -480,7 +480,7 @@ def test_not_utf8(tmp_path):
     path.write_bytes(b"t,fx\n\xff\xfe\x00garbage\n")
     with pytest.raises(TrajectoryError, match="a binary file"):
         read_csv(path)
-    path.write_bytes(b"t,fx\n0,1\n0.01,\xe9\n")  # latin-1
+    path.write_bytes(b"t,fx\n0,1\n0.01,\x81\n")  # not UTF-8, nor Windows-1252 (0x81 undefined)
     with pytest.raises(TrajectoryError, match="line 3, column 6: not a UTF-8 text file"):
         read_csv(path)
     path.write_bytes("t,fx\n0,1\n".encode("utf-16"))
@@ -737,3 +737,18 @@ def test_an_xplane_data_txt_is_read(tmp_path):
     # the unquoted name: the message says how to write it
     msg = _error(tmp_path, "\n".join(rows) + "\n", CsvOptions(columns={"t": "_totl"}))
     assert "does not have" in msg and "double quotes" in msg, msg
+
+
+def test_a_windows_1252_export_is_read_with_a_warning(tmp_path):
+    # Excel's plain "CSV" on Windows is Windows-1252: a units row's degree sign (0xb0) or
+    # superscript two (0xb2) refused the whole log as "not a UTF-8 text file".
+    data = _lap_rows()
+    text = _lap_text(data, ";", True, ["s", "g", "g", "g", "\u00b0/s", "\u00b0/s", "\u00b0/s"])
+    ref = _read_quiet(_write(tmp_path, text, "utf8.csv"), _LAP)
+    path = _write(tmp_path, text.replace("Time", "Zeit (\u00b5s\u00b2)").replace(
+        "t=Time", "t=Zeit"), "ansi.csv", encoding="cp1252")
+    cols = {**_LAP.columns, "t": "Zeit (\u00b5s\u00b2)"}
+    with pytest.warns(UserWarning, match="line 1, column 7: not UTF-8 .* read as Windows-1252"):
+        got = read_csv(path, CsvOptions(columns=cols, accel_unit="g", rate_unit="deg/s"))
+    np.testing.assert_array_equal(got.specific_force, ref.specific_force)
+    np.testing.assert_array_equal(got.angular_velocity, ref.angular_velocity)

@@ -576,11 +576,21 @@ def _read_table(path: Path, options: CsvOptions):
     except UnicodeDecodeError as exc:
         line = raw[:exc.start].count(b"\n") + 1
         col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
-        hint = ("; it looks like UTF-16 (Excel's \"Unicode text\"): save it as UTF-8 CSV"
-                if raw[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in raw[:64] else "")
-        raise TrajectoryError(
-            f"{where}, line {line}, column {col}: not a UTF-8 text file (undecodable byte "
-            f"0x{raw[exc.start]:02x}){hint}") from None
+        utf16 = raw[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in raw[:64]
+        hint = "; it looks like UTF-16 (Excel's \"Unicode text\"): save it as UTF-8 CSV" \
+            if utf16 else ""
+        try:  # Excel's plain "CSV" on Windows is Windows-1252 (a units row's degree sign)
+            text = None if utf16 else raw.decode("cp1252")
+        except UnicodeDecodeError:
+            text = None
+        if text is None:
+            raise TrajectoryError(
+                f"{where}, line {line}, column {col}: not a UTF-8 text file (undecodable byte "
+                f"0x{raw[exc.start]:02x}){hint}") from None
+        warnings.warn(
+            f"{where}, line {line}, column {col}: not UTF-8 (byte 0x{raw[exc.start]:02x}); read "
+            "as Windows-1252, the encoding of Excel's plain CSV (save it as UTF-8 CSV to be sure)",
+            stacklevel=3)
     numbers: list[int] = []
     lines = _lines(text, numbers)
     first = next(lines, None)
