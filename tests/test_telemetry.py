@@ -752,3 +752,32 @@ def test_a_windows_1252_export_is_read_with_a_warning(tmp_path):
         got = read_csv(path, CsvOptions(columns=cols, accel_unit="g", rate_unit="deg/s"))
     np.testing.assert_array_equal(got.specific_force, ref.specific_force)
     np.testing.assert_array_equal(got.angular_velocity, ref.angular_velocity)
+
+
+_MOTEC_PREAMBLE = '''"Format","MoTeC CSV File","","","Workbook","Untitled"
+"Venue","Spa","","","Worksheet","Lap"
+"Log Date","23/12/2026","","","Origin Time","0.000","s"
+"Sample Rate","60.000","Hz","","End Time","0.650","s"
+"Beacon Markers",""
+""
+'''
+
+
+def test_a_logger_preamble_above_the_header_is_skipped(tmp_path):
+    # MoTeC's and AiM's CSV exports: key/value lines above the header, a units row and '""'
+    # lines under it. The first line was taken for the header ("the file has: 'Format',
+    # 'MoTeC CSV File', ..."), and --columns naming the real header could not help.
+    data = _lap_rows()
+    plain = _read_quiet(_write(tmp_path, _lap_text(data), "plain.csv"), _LAP)
+    body = _lap_text(data, units=["s", "G", "G", "G", "deg/s", "deg/s", "deg/s"]).split("\r\n")
+    body = [",".join(f'"{c}"' for c in line.split(",")) if line else line for line in body]
+    text = _MOTEC_PREAMBLE + "\n".join(body[:2] + ['""', '""'] + body[2:])
+    path = _write(tmp_path, text, "motec.csv")
+    with pytest.warns(UserWarning, match="the header is line 7; the 6 line.* were skipped"):
+        got = read_csv(path, _LAP)
+    np.testing.assert_array_equal(got.specific_force, plain.specific_force)
+    np.testing.assert_array_equal(got.angular_velocity, plain.angular_velocity)
+    # without the mapping: the message says the header may be further down
+    msg = _error(tmp_path, text, CsvOptions(accel_unit="g", rate_unit="deg/s"), "m2.csv")
+    assert "the file has: 'Format', 'MoTeC CSV File'" in msg
+    assert "10 lines precede the first row of numbers" in msg

@@ -596,9 +596,27 @@ def _read_table(path: Path, options: CsvOptions):
     first = next(lines, None)
     if first is None:
         raise TrajectoryError(f"{where}: the file is empty (no header row, no data)")
-    delimiter = _sniff_delimiter(first)
-    header = parse_header(first, source=f"{where}, line {numbers[0]}", delimiter=delimiter)
-    found, angles = _resolve_columns(header, options, where)
+    try:
+        delimiter = _sniff_delimiter(first)
+        header = parse_header(first, source=f"{where}, line {numbers[0]}", delimiter=delimiter)
+        found, angles = _resolve_columns(header, options, where)
+    except TrajectoryError as exc:
+        # Logger exports (MoTeC, AiM) put a preamble of key/value lines above the header: the
+        # header is the first line, before any data, that has the columns asked for.
+        hit, above = _find_header(text, options, where)
+        if hit is None:
+            if above > 1:
+                raise TrajectoryError(
+                    f"{exc}; {above} lines precede the first row of numbers: if the header is "
+                    "one of them, name its columns with --columns") from None
+            raise
+        skipped, delimiter, header, found, angles = hit
+        numbers = []
+        lines = _lines(text, numbers)
+        for _ in range(skipped + 1):
+            next(lines)
+        warnings.warn(f"{where}: the header is line {numbers[-1]}; the {skipped} line(s) above "
+                      "it (a logger's preamble?) were skipped", stacklevel=3)
     wanted = {**found, **{f"angle:{k}": v for k, v in angles.items()}}
     rows: dict[str, list[float]] = {k: [] for k in wanted}
     time_cells: list[str] = []
@@ -620,6 +638,8 @@ def _read_table(path: Path, options: CsvOptions):
             raise TrajectoryError(f"{where}, line {numbers[start]}: not a CSV row "
                                   f"({exc})") from None
         lineno = numbers[start]
+        if not any(c.strip() for c in cells):  # '""' or ',,,': a blank line of a spreadsheet
+            continue
         if len(numbers) - start > 1:  # a quote opened on this line runs on
             raise TrajectoryError(
                 f"{where}, line {lineno}: a quoted field is not closed on its line (it runs on "
@@ -668,6 +688,39 @@ def _read_table(path: Path, options: CsvOptions):
     data = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
     decimals = [_decimals(c) for c in time_cells]
     return found, angles, data, np.asarray(row_lines, dtype=int), decimals
+
+
+#: How many lines above the first data row may be a logger's preamble (MoTeC writes 14).
+MAX_PREAMBLE_LINES = 100
+
+
+def _find_header(text: str, options: CsvOptions, where: str):
+    """``((lines skipped, delimiter, names, found, angles), k)`` of the first of the first
+    :data:`MAX_PREAMBLE_LINES` lines, before any row of numbers, that holds the columns
+    ``options`` asks for; ``(None, k)`` if none does, ``k`` the lines looked at."""
+    numbers: list[int] = []
+    k = 0
+    for k, line in enumerate(_lines(text, numbers)):
+        if k > MAX_PREAMBLE_LINES:
+            return None, k
+        delimiter = _sniff_delimiter(line.lstrip("\ufeff"))
+        try:
+            cells = next(csv.reader([line], delimiter=delimiter))
+        except csv.Error:
+            continue
+        if cells and all(_is_number(c) for c in cells if c.strip()) and any(
+                c.strip() for c in cells):
+            return None, k  # the data begins: no header above it
+        if k == 0:
+            continue  # the first line was tried by the caller
+        try:
+            names = parse_header(line, source=f"{where}, line {numbers[-1]}",
+                                 delimiter=delimiter)
+            found, angles = _resolve_columns(names, options, where)
+        except TrajectoryError:
+            continue
+        return (k, delimiter, names, found, angles), k
+    return None, k + 1
 
 
 def _width(cells) -> int:
@@ -745,7 +798,10 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
         decimal commas (``0,5``) too. A row of units directly under the header (every read
         column's cell empty or a unit of its kind: ``s``, ``G``, ``m/s^2``, ``deg/s`` ...) is
         skipped; a unit there that is not the one ``options`` reads the column in is an error
-        naming the flag to give.
+        naming the flag to give. When the first line lacks the columns asked for, the header
+        is the first line above the data that has them (a logger's preamble of up to
+        :data:`MAX_PREAMBLE_LINES` lines is skipped, with a warning); rows with no value at
+        all (``""``, ``,,,``) are skipped as blank lines are.
     options : CsvOptions, optional
         Column mapping, units, gravity and angle handling; default :class:`CsvOptions()`.
     name : str, optional
