@@ -158,3 +158,17 @@ def test_default_workers_one_per_cpu_give_the_result_of_one_process(tmp_path, ca
         outs.append(WashoutParams.from_toml(out).to_dict())
     assert seen == [-1, 1]            # default: one process per CPU
     assert outs[0] == outs[1]         # ... with exactly the one-process result
+
+
+def test_tuning_on_a_log_shorter_than_a_washout_is_warned(tmp_path, capsys):
+    # A 10-row log (0.09 s) tuned to J = 1e-6 without a word: too short to show a washout.
+    log = tmp_path / "short.csv"
+    log.write_text("t,fx,fy,fz,wx,wy,wz\n" + "".join(
+        f"{k / 100},{0.1 * k},0,-9.80665,0,0,0\n" for k in range(10)))
+    out = tmp_path / "t.toml"
+    assert main(["optimize", "--input", str(log), "--budget", "10", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "washout: warning: short lasts 0.09 s, shorter than the 5 s a washout needs" in err
+    assert main(["optimize", "--scenario", "braking", "--rate", "25", "--budget", "10",
+                 "--out", str(out)]) == 0
+    assert "shorter than" not in capsys.readouterr().err

@@ -241,6 +241,26 @@ def check_workers(workers: int) -> int:
     return workers
 
 
+#: Shortest trajectory worth tuning on, s: the slowest default washout pole (omega_b = 0.5
+#: rad/s) has a time constant of 2 s, and a shorter record cannot show a washout back to rest.
+MIN_TUNING_DURATION = 5.0
+
+
+def warn_short_training(trajectories) -> None:
+    """Warn of a trajectory too short to tune on (a 3-row log tuned to J = 1e-11)."""
+    import warnings
+
+    from washout._validate import printable
+
+    for t in trajectories:
+        if t.duration < MIN_TUNING_DURATION:
+            warnings.warn(
+                f"{printable(t.name, 100)} lasts {t.duration:.3g} s, shorter than the "
+                f"{MIN_TUNING_DURATION:g} s a washout needs to show (its slowest default "
+                "time constant is 2 s): tuned on it, the parameters are not judged on what "
+                "they do after the onset", stacklevel=2)
+
+
 def same_samples(a: Trajectory, b: Trajectory) -> bool:
     """Whether two trajectories hold the same samples (time from their start, channels)."""
     import numpy as np

@@ -86,6 +86,7 @@ def run(args) -> int:
     start = _common.params_from_args(args)
     platform = _common.platform_from_args(args)
     trajectories = _common.load_trajectories(args)
+    _common.warn_short_training(trajectories)
     validation = []
     if args.validate:
         if args.multi:

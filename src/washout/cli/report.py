@@ -77,6 +77,7 @@ def run(args) -> int:
         oos = [t for t in oos
                if any(t is h for h in held) or not any(_common.same_samples(t, r)
                                                        for r in training)]
+    _common.warn_short_training(training)
     platform = _common.platform_from_args(args)
     evals = sum(r.budget(budget) for r in rp.row_specs() if r.tuned_from is not None)
     bar, update = _common.progress_bar(args, evals * seeds, desc="tuning")
