@@ -497,3 +497,42 @@ def test_mpc_section_out_of_range_is_one_line(tmp_path, capsys, entry, needle):
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1, err
     assert needle in err and "Traceback" not in err
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "mkfifo"), reason="no named pipes")
+def test_a_log_from_a_named_pipe_is_read_once(tmp_path):
+    """`simulate --input FIFO` hung for ever: after reading the log, the reader opened the path
+    a second time to look for a `# name:` comment, and a FIFO whose writer has gone blocks."""
+    import os
+    import threading
+
+    from washout.telemetry import read_csv
+
+    fifo = tmp_path / "lap.fifo"
+    os.mkfifo(fifo)
+    text = "# name: lap 7\nt,fx,fy,fz,wx,wy,wz\n" + "\n".join(rows(20)) + "\n"
+    writer = threading.Thread(target=lambda: fifo.write_text(text), daemon=True)
+    writer.start()
+    got = []
+    reader = threading.Thread(target=lambda: got.append(read_csv(fifo)), daemon=True)
+    reader.start()
+    reader.join(60)  # a guard against the hang, not a timing assertion
+    if reader.is_alive():  # unblock the second open, so that the test run can end
+        with open(fifo, "w"):
+            pass
+        reader.join(10)
+        pytest.fail("read_csv of a named pipe did not return")
+    assert got[0].n == 20 and got[0].name == "lap 7"
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "mkfifo"), reason="no named pipes")
+@pytest.mark.parametrize("second", ["--input", "--validate"])
+def test_a_named_pipe_given_twice_is_refused_before_reading(tmp_path, capsys, second):
+    """Its second read would wait for ever for a writer that has gone."""
+    import os
+
+    fifo = tmp_path / "lap.fifo"
+    os.mkfifo(fifo)  # nobody writes: reading it at all would hang the test
+    out = tmp_path / "t.toml"
+    one_error(capsys, "optimize", "--input", str(fifo), second, str(fifo), "--budget", "5",
+              "--out", str(out), needles=("a named pipe or device can be read once",))

@@ -568,7 +568,8 @@ def _resolve_columns(header, options: CsvOptions, where: str):
 
 
 def _read_table(path: Path, options: CsvOptions):
-    """Parse the file into float columns; returns (found, angles, data, line numbers, decimals)."""
+    """Parse the file into float columns; returns (found, angles, data, line numbers, decimals,
+    the file's text)."""
     where = "stdin" if str(path) == "-" else str(path)
     raw = _read_bytes(path)
     try:
@@ -687,7 +688,7 @@ def _read_table(path: Path, options: CsvOptions):
         data_rows += 1
     data = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
     decimals = [_decimals(c) for c in time_cells]
-    return found, angles, data, np.asarray(row_lines, dtype=int), decimals
+    return found, angles, data, np.asarray(row_lines, dtype=int), decimals, text
 
 
 #: How many lines above the first data row may be a logger's preamble (MoTeC writes 14).
@@ -842,7 +843,7 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
         raise TrajectoryError(f"options must be a CsvOptions, got {type(options).__name__}")
     path = Path(path)
     where = "stdin" if str(path) == "-" else str(path)
-    found, angles, data, lines, decimals = _read_table(path, options)
+    found, angles, data, lines, decimals, text = _read_table(path, options)
     t = data["t"] * TIME_UNITS[options.time_unit]
     _check_limits(data, options, lines, found, angles, where)
 
@@ -980,7 +981,7 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     _check_magnitudes(f, rates, where)
 
     if name is None:
-        name = "stdin" if str(path) == "-" else (_name_from_comments(path) or path.stem)
+        name = "stdin" if str(path) == "-" else (_name_from_comments(text) or path.stem)
     att0 = (0.0, 0.0, 0.0) if euler is None else tuple(float(v) for v in euler[0])
     try:
         return Trajectory(t, f, rates, name=name, initial_attitude=att0)
@@ -1113,20 +1114,18 @@ def _check_magnitudes(f, w, where):
         )
 
 
-def _name_from_comments(path: Path) -> str | None:
-    try:
-        with open(path, encoding="utf-8-sig") as fh:
-            for line in fh:
-                s = line.strip()
-                if not s:
-                    continue
-                if not s.startswith("#"):
-                    return None
-                body = s.lstrip("#").strip()
-                if body.lower().startswith("name:"):
-                    return printable(body[5:].strip(), 100) or None
-    except (OSError, UnicodeDecodeError):
-        return None
+def _name_from_comments(text: str) -> str | None:
+    """The ``# name: ...`` comment among the lines above the header (from the text already
+    read: a FIFO or a device cannot be opened a second time)."""
+    for line in text.splitlines():
+        s = line.strip()
+        if not s:
+            continue
+        if not s.startswith("#"):
+            return None
+        body = s.lstrip("#").strip()
+        if body.lower().startswith("name:"):
+            return printable(body[5:].strip(), 100) or None
     return None
 
 

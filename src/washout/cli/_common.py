@@ -95,6 +95,7 @@ def load_trajectories(args) -> list[Trajectory]:
     if list(inputs).count("-") > 1:
         raise UsageError("--input -: standard input can be read once; give the other logs as "
                          "files")
+    check_read_once(inputs)
     opts = telemetry.CsvOptions(
         columns=telemetry.parse_mapping(args.columns) if args.columns else {},
         accel_unit=args.accel_unit, rate_unit=args.rate_unit,
@@ -104,6 +105,20 @@ def load_trajectories(args) -> list[Trajectory]:
     )
     trajectories = [telemetry.read_csv(p, opts) for p in inputs]
     return _distinct_names(trajectories, inputs)
+
+
+def check_read_once(paths, option: str = "--input") -> None:
+    """Refuse a named pipe or device given twice: its second read waits for a writer that has
+    already gone, for ever."""
+    import os
+
+    from washout._validate import printable
+
+    streams = [os.path.realpath(p) for p in paths if str(p) != "-" and _io._special(Path(p))]
+    for p in streams:
+        if streams.count(p) > 1:
+            raise UsageError(f"{option} {printable(p, 200)}: a named pipe or device can be read "
+                             "once; give the other logs as files")
 
 
 def _distinct_names(trajectories: list[Trajectory], inputs) -> list[Trajectory]:

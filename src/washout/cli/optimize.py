@@ -85,6 +85,8 @@ def run(args) -> int:
         raise UsageError("--max-stroke picks a point of a Pareto front: use it with --multi")
     start = _common.params_from_args(args)
     platform = _common.platform_from_args(args)
+    if args.validate and args.input:
+        _common.check_read_once([*args.input, *args.validate], "--input/--validate")
     trajectories = _common.load_trajectories(args)
     _common.warn_short_training(trajectories)
     validation = []
