@@ -670,3 +670,17 @@ def test_millisecond_clock_is_named_and_time_unit_fixes_it(tmp_path, capsys):
     code, out, err = run(capsys, "simulate", "--input", path, "--time-unit", "ms", "--json")
     assert code == 0, err
     assert json.loads(out)["trajectory"]["rate_hz"] == 100.0
+
+
+@pytest.mark.skipif(not __import__("os").path.exists("/dev/full"), reason="no /dev/full")
+def test_json_to_a_full_standard_output_names_it(tmp_path):
+    """`washout simulate --json > /dev/full` said only '[Errno 28] No space left on device'."""
+    import subprocess
+    import sys
+
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run([sys.executable, "-m", "washout", "simulate", "--scenario", "step",
+                               "--json"], stdout=full, stderr=subprocess.PIPE, text=True,
+                              cwd=tmp_path, check=False)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == ("washout: error: No space left on device: standard output")

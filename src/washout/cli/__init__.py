@@ -88,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
             warnings.simplefilter("always")
             warnings.showwarning = show_warning
             code = int(args.func(args) or 0)
+            _flush_stdout()
     except KeyboardInterrupt:
         print("washout: interrupted", file=sys.stderr)
         return 130
@@ -111,6 +112,19 @@ def main(argv: list[str] | None = None) -> int:
     for text in held:
         print(text, file=sys.stderr)
     return code
+
+
+def _flush_stdout() -> None:
+    """Flush standard output inside the error handling, so that a failed write (``> /dev/full``)
+    is one error line that names it, not ``[Errno 28]`` or an exception at exit."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        if exc.filename is not None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), "standard output") from None
 
 
 def _one_line(exc: BaseException) -> str:

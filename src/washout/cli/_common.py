@@ -222,7 +222,14 @@ def dumps(obj) -> str:
 
 
 def print_json(obj) -> None:
-    sys.stdout.write(dumps(obj) + "\n")
+    try:
+        sys.stdout.write(dumps(obj) + "\n")
+    except BrokenPipeError:
+        raise
+    except OSError as exc:  # (`> /dev/full`): the message names standard output
+        if exc.filename is not None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), "standard output") from None
 
 
 atomic_write_text = _io.atomic_write_text
