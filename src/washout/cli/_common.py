@@ -40,7 +40,9 @@ def add_input_options(parser: argparse.ArgumentParser, *, multiple: bool = False
     src.add_argument("--input", metavar="FILE.csv", action="append" if multiple else _Once,
                      help="a telemetry CSV" + (" (repeat for several)" if multiple else ""))
     g.add_argument("--columns", metavar="MAP",
-                   help="column mapping, e.g. t=Timestamp,fx=accSurge,fy=accSway,fz=accHeave")
+                   help="column mapping, e.g. t=Timestamp,fx=accSurge,fy=accSway,fz=accHeave "
+                        "(fz=-COL: negated; a name with a comma in double quotes: "
+                        "t=\"_totl,time\")")
     g.add_argument("--accel-unit", choices=("m/s2", "g", "ft/s2"), default="m/s2",
                    help="unit of the acceleration columns (default m/s2)")
     g.add_argument("--rate-unit", choices=("rad/s", "deg/s"), default="rad/s",
