@@ -781,3 +781,15 @@ def test_a_logger_preamble_above_the_header_is_skipped(tmp_path):
     msg = _error(tmp_path, text, CsvOptions(accel_unit="g", rate_unit="deg/s"), "m2.csv")
     assert "the file has: 'Format', 'MoTeC CSV File'" in msg
     assert "10 lines precede the first row of numbers" in msg
+
+
+def test_quoted_fields_after_a_space_are_unquoted(tmp_path):
+    # '"t", "fx", ...' (a space after each comma, every field quoted): the names were read as
+    # '"fx"' with their quotes and the values as text ("expected a number, got '"0.1"'").
+    data = _lap_rows()
+    plain = _read_quiet(_write(tmp_path, _lap_text(data), "plain.csv"), _LAP)
+    lines = _lap_text(data).split("\r\n")
+    text = "\n".join(", ".join(f'"{c}"' for c in line.split(",")) for line in lines if line)
+    got = _read_quiet(_write(tmp_path, text + "\n", "spaced.csv"), _LAP)
+    np.testing.assert_array_equal(got.specific_force, plain.specific_force)
+    np.testing.assert_array_equal(got.angular_velocity, plain.angular_velocity)

@@ -442,7 +442,8 @@ def parse_header(line: str, *, source: str, delimiter: str | None = None) -> lis
         raise TrajectoryError(f"{source}: the header holds a NUL byte: not a text CSV file")
     delimiter = _sniff_delimiter(text) if delimiter is None else delimiter
     try:
-        cells = next(csv.reader([text], delimiter=delimiter, strict=True))
+        cells = next(csv.reader([text], delimiter=delimiter, strict=True,
+                                    skipinitialspace=True))
     except csv.Error as exc:
         raise TrajectoryError(f"{source}: cannot read the header ({exc})") from None
     names = [c.strip() for c in cells]
@@ -608,8 +609,9 @@ def _read_table(path: Path, options: CsvOptions):
         if hit is None:
             if above > 1:
                 raise TrajectoryError(
-                    f"{exc}; {above} lines precede the first row of numbers: if the header is "
-                    "one of them, name its columns with --columns") from None
+                    f"{exc}; {'more than ' if above > MAX_PREAMBLE_LINES else ''}"
+                    f"{min(above, MAX_PREAMBLE_LINES)} lines precede the first row of numbers: "
+                    "if the header is one of them, name its columns with --columns") from None
             raise
         skipped, delimiter, header, found, angles = hit
         numbers = []
@@ -622,7 +624,7 @@ def _read_table(path: Path, options: CsvOptions):
     rows: dict[str, list[float]] = {k: [] for k in wanted}
     time_cells: list[str] = []
     row_lines: list[int] = []
-    reader = csv.reader(lines, delimiter=delimiter)
+    reader = csv.reader(lines, delimiter=delimiter, skipinitialspace=True)
     t_index = found["t"][0]
     width = _width(header)  # fields a row may have: the header's, or the first row's
     # With ';' or tab between the fields a comma inside a number can only be a decimal comma
@@ -706,7 +708,7 @@ def _find_header(text: str, options: CsvOptions, where: str):
             return None, k
         delimiter = _sniff_delimiter(line.lstrip("\ufeff"))
         try:
-            cells = next(csv.reader([line], delimiter=delimiter))
+            cells = next(csv.reader([line], delimiter=delimiter, skipinitialspace=True))
         except csv.Error:
             continue
         if cells and all(_is_number(c) for c in cells if c.strip()) and any(
