@@ -793,3 +793,16 @@ def test_quoted_fields_after_a_space_are_unquoted(tmp_path):
     got = _read_quiet(_write(tmp_path, text + "\n", "spaced.csv"), _LAP)
     np.testing.assert_array_equal(got.specific_force, plain.specific_force)
     np.testing.assert_array_equal(got.angular_velocity, plain.angular_velocity)
+
+
+def test_a_jittered_log_at_about_the_grid_rate_is_interpolated_not_filtered(tmp_path):
+    # the anti-alias filter is for logs much faster than the grid: a 100 Hz log with jitter
+    # onto 100 Hz keeps its band up to 50 Hz, exactly as linear interpolation gives it
+    rng = np.random.default_rng(8)
+    t = np.arange(300) / 101.0 + rng.uniform(-1e-3, 1e-3, 300)  # median step just below 10 ms
+    fx = rng.normal(size=300)
+    lines = [HEADER] + [f"{a!r},{b!r},0,-9.81,0,0,0" for a, b in zip(t.tolist(), fx.tolist(),
+                                                                     strict=True)]
+    with pytest.warns(UserWarning, match=r"by linear interpolation$"):
+        tr = read_csv(_write(tmp_path, "\n".join(lines) + "\n"))
+    np.testing.assert_allclose(tr.specific_force[:, 0], np.interp(tr.t, t, fx), atol=1e-12)

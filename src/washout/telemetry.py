@@ -248,6 +248,15 @@ def parse_mapping(text: str) -> dict[str, str]:
     return result
 
 
+def _decimation(step: float, rate: float) -> int:
+    """How many times finer than ``rate`` the grid is that :func:`resample` filters and
+    decimates, for a record of median step ``step``: 1 (plain interpolation) unless the record
+    is at least 1.5 times as fast as the grid (a jittered log near the grid's rate keeps its
+    band up to the new Nyquist frequency), else the ratio rounded up."""
+    ratio = 1.0 / (step * rate)
+    return 1 if ratio < 1.5 else int(math.ceil(ratio - 1e-9))
+
+
 def resample(t, *arrays, rate: float):
     """Linearly interpolate samples at times ``t`` onto a uniform grid at ``rate`` Hz.
 
@@ -265,10 +274,10 @@ def resample(t, *arrays, rate: float):
     tuple
         ``(t_uniform, *resampled)``: ``t_uniform = t[0] + k / rate`` for every ``k`` with
         ``t_uniform <= t[-1]`` (to 1e-9 of a step), and each array interpolated there. Where
-        the grid is slower than the record (its median step), the arrays are interpolated onto
-        a grid ``m`` times as fast and decimated by :func:`scipy.signal.resample_poly` (its
-        zero-phase Kaiser FIR low-pass at the new Nyquist frequency), so that what lies above
-        it does not alias into the cues.
+        the grid is 1.5 times slower than the record (its median step) or more, the arrays
+        are interpolated onto a grid ``m`` times as fast and decimated by
+        :func:`scipy.signal.resample_poly` (its zero-phase Kaiser FIR low-pass at the new
+        Nyquist frequency), so that what lies above it does not alias into the cues.
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
@@ -294,8 +303,7 @@ def resample(t, *arrays, rate: float):
     # the interpolant aliases whatever lies above the new Nyquist frequency (a 80 Hz vibration
     # came out as a 20 Hz one of the same amplitude). Interpolate onto a grid ``m`` times finer,
     # at least as fast as the record, and decimate it through a low-pass FIR filter instead.
-    m = int(math.ceil(1.0 / (float(np.median(np.diff(t))) * rate) - 1e-6))
-    m = max(1, min(m, MAX_RESAMPLED // n))  # the fine grid is bounded as the output is
+    m = min(_decimation(float(np.median(np.diff(t))), rate), max(1, MAX_RESAMPLED // n))
     fine = tu
     if m > 1:
         fine = t[0] + np.arange(m * (n - 1) + 1) / (m * rate)
@@ -936,10 +944,11 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
         _check_resampling(t, lines[keep], options.rate, where)
         arrays = [acc, rates] + ([euler] if euler is not None else [])
         t_new, *arrays = resample(t, *arrays, rate=options.rate)
+        filtered = _decimation(float(np.median(d)), options.rate) > 1
         warnings.warn(
             f"{where}: time steps are not uniform ({d.min() * 1e3:.4g} to {d.max() * 1e3:.4g} "
             f"ms); resampled to {options.rate:g} Hz by linear interpolation"
-            f"{' and an anti-alias filter' if np.median(d) * options.rate < 1 - 1e-6 else ''}",
+            f"{' and an anti-alias filter' if filtered else ''}",
             stacklevel=2,
         )
         t, acc, rates = t_new, arrays[0], arrays[1]
