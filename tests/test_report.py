@@ -295,3 +295,31 @@ def test_convergence_figure_of_runs_that_never_were_feasible_is_drawn(tmp_path, 
     assert (tmp_path / "c.png").stat().st_size > 0
     assert fig.axes[0].get_xlim() == (1.0, 30.0)
     assert any("no finite value" in t.get_text() for t in fig.axes[0].texts)
+
+
+def test_a_report_that_fails_leaves_the_earlier_report_whole(tmp_path, capsys, monkeypatch):
+    # The figures were written into the folder first and the tables last, so a failure in
+    # between (the convergence figure of runs that never were feasible) left new figures
+    # beside the earlier run's table.json, report.md and report.html.
+    monkeypatch.setattr(rp, "row_specs", lambda: [r for r in rp.ROWS if r.name in ROW_NAMES])
+    out = tmp_path / "r"
+    argv = ["report", "--scenario", "step", "--rate", "20", "--budget", "20", "--seeds", "1",
+            "--workers", "1", "--out", str(out)]
+    assert main([*argv, "--no-figures"]) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert "table.json" in before and not any(n.endswith(".png") for n in before)
+
+    def fail(*a, **k):
+        raise OSError(28, "No space left on device", str(out / "report.html"))
+
+    monkeypatch.setattr(rp, "_html", fail)
+    assert main(argv) == 2
+    assert "No space left on device" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # nothing new, no temp
+    monkeypatch.undo()
+    monkeypatch.setattr(rp, "row_specs", lambda: [r for r in rp.ROWS if r.name in ROW_NAMES])
+    assert main(argv) == 0, capsys.readouterr().err
+    names = {p.name for p in out.iterdir()}
+    assert {"report.html", "table.json", "fig9_platform.png"} <= names
+    assert not any(n.startswith(".") for n in names)

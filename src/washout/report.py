@@ -455,7 +455,30 @@ def build_report(out_dir: str | Path, *, budget: int = REPORT_BUDGET, seed: int 
                                          seed=worst.seed)
         table_rows.append(row)
 
-    # 3. files
+    # 3. files: written into a private folder inside ``out`` first, then each put in place
+    # (atomically, links followed), so that a failure on the way (a figure, a full disk)
+    # leaves the folder's earlier report whole instead of new figures beside old tables
+    import shutil
+    import tempfile
+
+    final = out
+    out = Path(tempfile.mkdtemp(prefix=".washout-report-", dir=final))
+    try:
+        report = _write_files(out, final, runs, table_rows, sims, training, trajs, plat,
+                              figures, out_of_sample, excited, method, budget, seed_list,
+                              skipped)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    return report
+
+
+def _write_files(out, final, runs, table_rows, sims, training, trajs, plat, figures,
+                 out_of_sample, excited, method, budget, seed_list, skipped) -> Report:
+    """The files of :func:`build_report`, written into ``out``, then copied into ``final``."""
+    import shutil
+
+    from washout._io import atomic_path
+
     best_params = {}
     for name, rs in runs.items():
         best = min(rs, key=_deb_key)
@@ -495,6 +518,10 @@ def build_report(out_dir: str | Path, *, budget: int = REPORT_BUDGET, seed: int 
     atomic_write_text(files["html"], _html(table, files))
     if "improved-tuned" in runs:
         files["params"] = out / "optimised.toml"
+    for f in sorted(out.iterdir()):
+        with atomic_path(final / f.name, suffix=f.suffix) as tmp:
+            shutil.copyfile(f, tmp)
+    files = {k: final / Path(v).name for k, v in files.items()}
     return Report(table=table, files={k: str(v) for k, v in files.items()},
                   tuning={n: [r.to_dict() for r in rs] for n, rs in runs.items()})
 
