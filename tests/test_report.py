@@ -230,8 +230,27 @@ def test_report_on_logs_trains_on_them_and_holds_the_last_out(tmp_path, capsys, 
     assert code == 0, captured.err
     table = json.loads(captured.out)
     assert table["training"] == ["braking"]
-    assert table["out_of_sample"] == ["step", "white-noise", "braking (built-in)",
-                                      "lane-change", "low-amplitude", "paper"]
+    # the built-in braking at 20 Hz is the log tuned on, sample for sample: not out of sample
+    assert table["out_of_sample"] == ["step", "white-noise", "lane-change", "low-amplitude",
+                                      "paper"]
+
+
+def test_report_refuses_a_held_out_log_that_is_tuned_on(tmp_path, capsys):
+    # `report --input lap.csv --input lap.csv` (or a copy) tuned on the lap and reported it
+    # as out of sample
+    from washout.telemetry import write_csv
+
+    a = tmp_path / "a.csv"
+    write_csv(a, scenario("step", rate=20.0))
+    (tmp_path / "copy.csv").write_text(a.read_text())
+    for second in (a, tmp_path / "copy.csv"):
+        code = main(["report", "--input", str(a), "--input", str(second), "--rate", "20",
+                     "--budget", "20", "--seeds", "1", "--no-figures", "--out",
+                     str(tmp_path / "r")])
+        err = capsys.readouterr().err
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+        assert "--input (held out)" in err and "which is tuned on" in err
+    assert not (tmp_path / "r" / "table.json").exists()
 
 
 @pytest.mark.parametrize("argv, needle", [
@@ -261,3 +280,46 @@ def test_a_row_that_cannot_be_simulated_is_named_and_left_out(tmp_path, monkeypa
     assert rep.table["skipped"][0]["name"] == "bad"
     assert any("bad could not be evaluated" in s and "unstable" in s
                for s in rep.table["summary"])
+
+
+@pytest.mark.parametrize("logy", [False, True])
+def test_convergence_figure_of_runs_that_never_were_feasible_is_drawn(tmp_path, logy):
+    # `washout report --input LAP --budget 30` on a log no run could make feasible: every
+    # best-so-far point is blanked to NaN, and the log x axis without data raised
+    # "Data cannot be log-scaled because all values are <= 0" after the figures before it.
+    from washout import plotting
+
+    runs = [{"nfev": [10, 20, 30], "best": [np.nan] * 3}]
+    fig = plotting.plot_convergence({"a (1 seeds)": runs}, logy=logy)
+    plotting.save_figure(fig, tmp_path / "c.png")
+    assert (tmp_path / "c.png").stat().st_size > 0
+    assert fig.axes[0].get_xlim() == (1.0, 30.0)
+    assert any("no finite value" in t.get_text() for t in fig.axes[0].texts)
+
+
+def test_a_report_that_fails_leaves_the_earlier_report_whole(tmp_path, capsys, monkeypatch):
+    # The figures were written into the folder first and the tables last, so a failure in
+    # between (the convergence figure of runs that never were feasible) left new figures
+    # beside the earlier run's table.json, report.md and report.html.
+    monkeypatch.setattr(rp, "row_specs", lambda: [r for r in rp.ROWS if r.name in ROW_NAMES])
+    out = tmp_path / "r"
+    argv = ["report", "--scenario", "step", "--rate", "20", "--budget", "20", "--seeds", "1",
+            "--workers", "1", "--out", str(out)]
+    assert main([*argv, "--no-figures"]) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert "table.json" in before and not any(n.endswith(".png") for n in before)
+
+    def fail(*a, **k):
+        raise OSError(28, "No space left on device", str(out / "report.html"))
+
+    monkeypatch.setattr(rp, "_html", fail)
+    assert main(argv) == 2
+    assert "No space left on device" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # nothing new, no temp
+    monkeypatch.undo()
+    monkeypatch.setattr(rp, "row_specs", lambda: [r for r in rp.ROWS if r.name in ROW_NAMES])
+    assert main(argv) == 0, capsys.readouterr().err
+    names = {p.name for p in out.iterdir()}
+    assert {"report.html", "table.json", "fig9_platform.png"} <= names
+    assert not any(n.startswith(".") for n in names)

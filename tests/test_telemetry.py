@@ -297,14 +297,44 @@ def test_non_uniform_time_is_resampled_by_linear_interpolation(tmp_path):
     lines = [HEADER] + [f"{a!r},{b!r},0,-9.8,0,0,{c!r}"
                         for a, b, c in zip(t.tolist(), fx.tolist(), wz.tolist(), strict=True)]
     path = _write(tmp_path, "\n".join(lines) + "\n")
-    with pytest.warns(UserWarning, match="resampled to 50 Hz") as rec:
-        tr = read_csv(path, CsvOptions(rate=50.0))
+    # onto a grid faster than the log (about 80 Hz): linear interpolation, exactly
+    with pytest.warns(UserWarning, match="resampled to 200 Hz") as rec:
+        tr = read_csv(path, CsvOptions(rate=200.0))
     assert sum("resampled" in str(w.message) for w in rec) == 1  # warned once
-    grid = np.arange(int(np.floor(t[-1] * 50 + 1e-9)) + 1) / 50.0
+    grid = np.arange(int(np.floor(t[-1] * 200 + 1e-9)) + 1) / 200.0
     np.testing.assert_allclose(tr.t, grid, atol=1e-12)
     np.testing.assert_allclose(tr.specific_force[:, 0], np.interp(grid, t, fx), atol=1e-12)
     np.testing.assert_allclose(tr.angular_velocity[:, 2], np.interp(grid, t, wz), atol=1e-12)
-    assert tr.rate == 50.0
+    assert tr.rate == 200.0
+    # onto a slower grid: the same slow signals (filtered below the new Nyquist frequency)
+    with pytest.warns(UserWarning, match="resampled to 50 Hz"):
+        slow = read_csv(path, CsvOptions(rate=50.0))
+    grid = np.arange(int(np.floor(t[-1] * 50 + 1e-9)) + 1) / 50.0
+    np.testing.assert_allclose(slow.t, grid, atol=1e-12)
+    inner = slice(3, -3)  # the FIR filter's edges
+    np.testing.assert_allclose(slow.specific_force[inner, 0], np.sin(3 * grid[inner]), atol=2e-3)
+    np.testing.assert_allclose(slow.angular_velocity[inner, 2], np.cos(2 * grid[inner]),
+                               atol=2e-3)
+
+
+def test_resampling_a_fast_log_onto_a_slower_grid_does_not_alias(tmp_path):
+    # A jittery 1 kHz log (timestamps of a UDP capture) onto the default 100 Hz grid: an 80 Hz
+    # vibration of 2 m/s^2 came out as a 20 Hz one of 1.97 m/s^2 (values picked off the
+    # interpolant), a cue the vehicle never had. The 0.5 Hz manoeuvre must stay as it is.
+    rng = np.random.default_rng(0)
+    t = np.arange(20_000) / 1000.0 + rng.uniform(-2e-4, 2e-4, 20_000)
+    fx = np.sin(2 * np.pi * 0.5 * t) + 2.0 * np.sin(2 * np.pi * 80.0 * t)
+    lines = [HEADER] + [f"{a:.6f},{b:.6f},0,-9.80665,0,0,0" for a, b in zip(t, fx, strict=True)]
+    with pytest.warns(UserWarning, match="resampled to 100 Hz"):
+        tr = read_csv(_write(tmp_path, "\n".join(lines) + "\n"))
+    assert tr.rate == pytest.approx(100.0)
+    f = tr.specific_force[:, 0]
+    spectrum = np.abs(np.fft.rfft(f - f.mean())) * 2 / f.size
+    freqs = np.fft.rfftfreq(f.size, tr.dt)
+    assert spectrum[np.abs(freqs - 20.0) < 0.2].max() < 0.01  # was 1.97
+    assert spectrum[np.abs(freqs - 0.5) < 0.1].max() == pytest.approx(1.0, abs=0.01)
+    inner = slice(20, -20)
+    np.testing.assert_allclose(f[inner], np.sin(2 * np.pi * 0.5 * tr.t[inner]), atol=0.03)
 
 
 def test_rounded_timestamps_keep_their_own_rate(tmp_path):
@@ -403,9 +433,29 @@ def test_bad_cells_name_line_and_column(tmp_path, cell, expect):
 
 
 def test_time_going_backwards(tmp_path):
-    text = HEADER + "\n0,0,0,-9.8,0,0,0\n# gap\n0.02,0,0,-9.8,0,0,0\n0.01,0,0,-9.8,0,0,0\n"
+    # more than a few steps back: a clock reset or a second recording, named, not sorted
+    text = HEADER + "\n" + _rest_rows(10) + "# gap\n0.1,0,0,-9.8,0,0,0\n0.0,0,0,-9.8,0,0,0\n"
     msg = _error(tmp_path, text)
-    assert "line 5: time goes backwards" in msg and "0.01 after 0.02 on line 4" in msg
+    assert "line 14: time goes backwards" in msg and "0 after 0.1 on line 13" in msg
+    assert "split the file at line 14" in msg
+
+
+def test_rows_a_few_steps_out_of_order_are_sorted(tmp_path):
+    # A 60 Hz lap export with jittered logger timestamps: one row stamped before the row
+    # above it refused the whole lap ("time goes backwards"), and the user had to edit it.
+    t = np.arange(40) / 60.0
+    fx = np.sin(4 * t)
+    order = list(range(40))
+    order[10], order[11] = 11, 10   # one pair swapped (a packet received late)
+    order[20:23] = [22, 20, 21]     # one row two steps early
+    rows = [f"{t[k]:.5f},{float(fx[k])!r},0,-9.81,0,0,0" for k in order]
+    path = _write(tmp_path, HEADER + "\n" + "\n".join(rows) + "\n")
+    with pytest.warns(UserWarning, match=r"2 row\(s\) out of time order \(at most 33.3 ms back; "
+                                          r"first on line 13\)"):
+        tr = read_csv(path)
+    assert tr.n == 40
+    np.testing.assert_allclose(tr.t, t, atol=1e-5)
+    np.testing.assert_array_equal(tr.specific_force[:, 0], fx)
 
 
 def test_short_row(tmp_path):
@@ -430,7 +480,7 @@ def test_not_utf8(tmp_path):
     path.write_bytes(b"t,fx\n\xff\xfe\x00garbage\n")
     with pytest.raises(TrajectoryError, match="a binary file"):
         read_csv(path)
-    path.write_bytes(b"t,fx\n0,1\n0.01,\xe9\n")  # latin-1
+    path.write_bytes(b"t,fx\n0,1\n0.01,\x81\n")  # not UTF-8, nor Windows-1252 (0x81 undefined)
     with pytest.raises(TrajectoryError, match="line 3, column 6: not a UTF-8 text file"):
         read_csv(path)
     path.write_bytes("t,fx\n0,1\n".encode("utf-16"))
@@ -562,3 +612,197 @@ def test_logged_attitude_sets_the_initial_attitude(tmp_path):
                                 angle_unit="deg"))
     assert tr.initial_attitude == pytest.approx((_m.radians(10), _m.radians(-2),
                                                  _m.radians(30)))
+
+
+# ------------------------------------------------------------------ spreadsheet and logger exports
+
+
+def _lap_rows(n=40, seed=3):
+    """Rows of a small lap log: time at 60 Hz, accelerations in g, rates in deg/s."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / 60.0
+    a = rng.normal(scale=0.5, size=(n, 3)) + [0.0, 0.0, -1.0]
+    w = rng.normal(scale=20.0, size=(n, 3))
+    return np.column_stack([t, a, w])
+
+
+def _lap_text(data, sep=",", comma=False, units=None):
+    def cell(v):
+        text = f"{v:.6f}"
+        return text.replace(".", ",") if comma else text
+    lines = [sep.join(["Time", "LongAccel", "LatAccel", "VertAccel", "RollRate", "PitchRate",
+                       "YawRate"])]
+    if units is not None:
+        lines.append(sep.join(units))
+    lines += [sep.join(cell(v) for v in row) for row in data]
+    return "\r\n".join(lines) + "\r\n"
+
+
+_LAP = CsvOptions(columns={"t": "Time", "fx": "LongAccel", "fy": "LatAccel", "fz": "VertAccel",
+                           "wx": "RollRate", "wy": "PitchRate", "wz": "YawRate"},
+                  accel_unit="g", rate_unit="deg/s")
+
+
+@pytest.mark.parametrize("sep", [";", "\t"])
+def test_decimal_commas_are_read_where_the_fields_are_not_comma_separated(tmp_path, sep):
+    # A European spreadsheet's CSV export: ';' between fields, ',' in the numbers. Refused
+    # before with "a decimal comma? write numbers with a decimal point", though unambiguous.
+    data = _lap_rows()
+    ref = _read_quiet(_write(tmp_path, _lap_text(data), "dot.csv"), _LAP)
+    got = _read_quiet(_write(tmp_path, _lap_text(data, sep, comma=True), "comma.csv"), _LAP)
+    assert got.n == ref.n == len(data)
+    np.testing.assert_array_equal(got.t, ref.t)
+    np.testing.assert_array_equal(got.specific_force, ref.specific_force)
+    np.testing.assert_array_equal(got.angular_velocity, ref.angular_velocity)
+    # the values themselves, from the rows written (g and deg/s to SI)
+    np.testing.assert_allclose(got.specific_force, np.round(data[:, 1:4], 6) * G, rtol=1e-12)
+    np.testing.assert_allclose(got.angular_velocity, np.radians(np.round(data[:, 4:], 6)),
+                               rtol=1e-12)
+
+
+def test_a_decimal_comma_in_a_comma_separated_file_is_still_refused(tmp_path):
+    text = HEADER + "\n" + '0,"0,5",0,-9.81,0,0,0\n' + _rest_rows(4, t0=0.01)
+    assert "decimal comma" in _error(tmp_path, text)
+
+
+@pytest.mark.parametrize("units", [
+    ["s", "G", "G", "G", "deg/s", "deg/s", "deg/s"],
+    ["[s]", "[g]", "[g]", "[g]", "[deg/s]", "[deg/s]", "[deg/s]"],
+    ["sec", "g", "g", "g", "\u00b0/s", "\u00b0/s", "\u00b0/s"],
+    ["", "G", "", "G", "deg/sec", "", ""],
+])
+def test_a_units_row_under_the_header_is_checked_and_skipped(tmp_path, units):
+    # Logger and game exports (MoTeC, Race Studio, sim dashboards) write the units under the
+    # header; this was refused as "a second header row (of units?): remove it".
+    data = _lap_rows()
+    ref = _read_quiet(_write(tmp_path, _lap_text(data), "plain.csv"), _LAP)
+    got = _read_quiet(_write(tmp_path, "\ufeff" + _lap_text(data, ";", True, units), "u.csv"),
+                      _LAP)
+    np.testing.assert_array_equal(got.specific_force, ref.specific_force)
+    np.testing.assert_array_equal(got.angular_velocity, ref.angular_velocity)
+    assert got.n == len(data)
+
+
+@pytest.mark.parametrize("col, unit, flag", [(1, "m/s^2", "--accel-unit m/s2"),
+                                             (3, "ft/s2", "--accel-unit ft/s2"),
+                                             (6, "rad/s", "--rate-unit rad/s"),
+                                             (0, "ms", "--time-unit ms")])
+def test_a_units_row_that_contradicts_the_options_names_the_flag(tmp_path, col, unit, flag):
+    # Read as the options say, a column in m/s^2 taken for g would be ten times too large.
+    units = ["s", "g", "g", "g", "deg/s", "deg/s", "deg/s"]
+    units[col] = unit
+    msg = _error(tmp_path, _lap_text(_lap_rows(), units=units), _LAP)
+    assert "line 2: the units row gives" in msg and msg.endswith(f"give {flag}"), msg
+
+
+def test_a_second_row_of_words_is_not_taken_for_units(tmp_path):
+    text = _lap_text(_lap_rows(), units=["time", "surge", "sway", "heave", "p", "q", "r"])
+    msg = _error(tmp_path, text, _LAP)
+    assert "line 2, column 'Time': expected a number, got 'time'" in msg
+    assert "second header row" in msg
+
+
+def test_parse_mapping_reads_column_names_with_commas_in_double_quotes():
+    assert parse_mapping('t="_totl,time",fz=-"Nz,load", fx = " Nx,load "') == {
+        "t": "_totl,time", "fz": "-Nz,load", "fx": "Nx,load"}
+    assert parse_mapping('fy="-Ny,load"') == {"fy": "-Ny,load"}
+    for bad, expect in [('t="_totl,time', "not closed"), ('t=a"b"c', "double quotes around"),
+                        ('t=""', "double quotes around"), ("t=_totl,time", 'goes in double')]:
+        with pytest.raises(TrajectoryError, match=expect):
+            parse_mapping(bad)
+
+
+def test_an_xplane_data_txt_is_read(tmp_path):
+    # X-Plane's Data.txt: '|' between padded fields, a comma inside every name, a '|' closing
+    # each row; load factors in g (Nz +1 at rest, z up). No ',' / ';' / tab sniffing read it,
+    # and --columns could not name a column with a comma.
+    rng = np.random.default_rng(5)
+    n = 60
+    t = np.arange(n) * 0.04
+    nx, ny, nz = rng.normal(0, 0.1, n), rng.normal(0, 0.1, n), 1 + rng.normal(0, 0.1, n)
+    p, q, r = rng.normal(0, 0.2, (3, n))
+    head = "   _real,_time|   _totl,_time|   Nx,load|   Ny,load|   Nz,load|   P,rad/s|" \
+           "   Q,rad/s|   R,rad/s|"
+    rows = [head] + ["|".join(f"{v:10.5f}" for v in (a + 100, a, *row)) + "|"
+                     for a, *row in zip(t, nx, ny, nz, p, q, r, strict=True)]
+    path = _write(tmp_path, "\n".join(rows) + "\n", "Data.txt")
+    cols = parse_mapping('t="_totl,_time",fx="Nx,load",fy="Ny,load",fz=-"Nz,load",'
+                         'wx="P,rad/s",wy="Q,rad/s",wz="R,rad/s"')
+    tr = _read_quiet(path, CsvOptions(columns=cols, accel_unit="g"))
+    np.testing.assert_allclose(tr.t, t, atol=1e-12)
+    np.testing.assert_allclose(tr.specific_force, np.round(np.column_stack([nx, ny, -nz]), 5)
+                               * G, rtol=1e-12)
+    np.testing.assert_allclose(tr.angular_velocity, np.round(np.column_stack([p, q, r]), 5),
+                               rtol=1e-12)
+    # the unquoted name: the message says how to write it
+    msg = _error(tmp_path, "\n".join(rows) + "\n", CsvOptions(columns={"t": "_totl"}))
+    assert "does not have" in msg and "double quotes" in msg, msg
+
+
+def test_a_windows_1252_export_is_read_with_a_warning(tmp_path):
+    # Excel's plain "CSV" on Windows is Windows-1252: a units row's degree sign (0xb0) or
+    # superscript two (0xb2) refused the whole log as "not a UTF-8 text file".
+    data = _lap_rows()
+    text = _lap_text(data, ";", True, ["s", "g", "g", "g", "\u00b0/s", "\u00b0/s", "\u00b0/s"])
+    ref = _read_quiet(_write(tmp_path, text, "utf8.csv"), _LAP)
+    path = _write(tmp_path, text.replace("Time", "Zeit (\u00b5s\u00b2)").replace(
+        "t=Time", "t=Zeit"), "ansi.csv", encoding="cp1252")
+    cols = {**_LAP.columns, "t": "Zeit (\u00b5s\u00b2)"}
+    with pytest.warns(UserWarning, match="line 1, column 7: not UTF-8 .* read as Windows-1252"):
+        got = read_csv(path, CsvOptions(columns=cols, accel_unit="g", rate_unit="deg/s"))
+    np.testing.assert_array_equal(got.specific_force, ref.specific_force)
+    np.testing.assert_array_equal(got.angular_velocity, ref.angular_velocity)
+
+
+_MOTEC_PREAMBLE = '''"Format","MoTeC CSV File","","","Workbook","Untitled"
+"Venue","Spa","","","Worksheet","Lap"
+"Log Date","23/12/2026","","","Origin Time","0.000","s"
+"Sample Rate","60.000","Hz","","End Time","0.650","s"
+"Beacon Markers",""
+""
+'''
+
+
+def test_a_logger_preamble_above_the_header_is_skipped(tmp_path):
+    # MoTeC's and AiM's CSV exports: key/value lines above the header, a units row and '""'
+    # lines under it. The first line was taken for the header ("the file has: 'Format',
+    # 'MoTeC CSV File', ..."), and --columns naming the real header could not help.
+    data = _lap_rows()
+    plain = _read_quiet(_write(tmp_path, _lap_text(data), "plain.csv"), _LAP)
+    body = _lap_text(data, units=["s", "G", "G", "G", "deg/s", "deg/s", "deg/s"]).split("\r\n")
+    body = [",".join(f'"{c}"' for c in line.split(",")) if line else line for line in body]
+    text = _MOTEC_PREAMBLE + "\n".join(body[:2] + ['""', '""'] + body[2:])
+    path = _write(tmp_path, text, "motec.csv")
+    with pytest.warns(UserWarning, match="the header is line 7; the 6 line.* were skipped"):
+        got = read_csv(path, _LAP)
+    np.testing.assert_array_equal(got.specific_force, plain.specific_force)
+    np.testing.assert_array_equal(got.angular_velocity, plain.angular_velocity)
+    # without the mapping: the message says the header may be further down
+    msg = _error(tmp_path, text, CsvOptions(accel_unit="g", rate_unit="deg/s"), "m2.csv")
+    assert "the file has: 'Format', 'MoTeC CSV File'" in msg
+    assert "10 lines precede the first row of numbers" in msg
+
+
+def test_quoted_fields_after_a_space_are_unquoted(tmp_path):
+    # '"t", "fx", ...' (a space after each comma, every field quoted): the names were read as
+    # '"fx"' with their quotes and the values as text ("expected a number, got '"0.1"'").
+    data = _lap_rows()
+    plain = _read_quiet(_write(tmp_path, _lap_text(data), "plain.csv"), _LAP)
+    lines = _lap_text(data).split("\r\n")
+    text = "\n".join(", ".join(f'"{c}"' for c in line.split(",")) for line in lines if line)
+    got = _read_quiet(_write(tmp_path, text + "\n", "spaced.csv"), _LAP)
+    np.testing.assert_array_equal(got.specific_force, plain.specific_force)
+    np.testing.assert_array_equal(got.angular_velocity, plain.angular_velocity)
+
+
+def test_a_jittered_log_at_about_the_grid_rate_is_interpolated_not_filtered(tmp_path):
+    # the anti-alias filter is for logs much faster than the grid: a 100 Hz log with jitter
+    # onto 100 Hz keeps its band up to 50 Hz, exactly as linear interpolation gives it
+    rng = np.random.default_rng(8)
+    t = np.arange(300) / 101.0 + rng.uniform(-1e-3, 1e-3, 300)  # median step just below 10 ms
+    fx = rng.normal(size=300)
+    lines = [HEADER] + [f"{a!r},{b!r},0,-9.81,0,0,0" for a, b in zip(t.tolist(), fx.tolist(),
+                                                                     strict=True)]
+    with pytest.warns(UserWarning, match=r"by linear interpolation$"):
+        tr = read_csv(_write(tmp_path, "\n".join(lines) + "\n"))
+    np.testing.assert_allclose(tr.specific_force[:, 0], np.interp(tr.t, t, fx), atol=1e-12)

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy import signal
 
 from washout._io import atomic_write_text
 from washout._validate import printable
@@ -78,6 +79,10 @@ MAX_CSV_BYTES = 500_000_000
 #: Fastest plausible sample rate of a log, Hz (a warning beyond it: the time unit is probably
 #: too small, e.g. a log in s read with --time-unit ms); the fastest loop ``washout`` runs.
 MAX_PLAUSIBLE_SAMPLE_RATE = 10_000.0
+#: Rows out of time order by at most this many median steps are sorted (the jitter of a
+#: logger's or a UDP capture's timestamps, a packet received late); a longer way back is a
+#: clock reset or two recordings in one file, an error that names the line to split at.
+MAX_REORDER_STEPS = 5
 #: Largest Euler angle, rad (1.6e5 turns of an unwrapped yaw; trigonometry stays exact to 1e-10).
 MAX_ANGLE = 1e6
 
@@ -197,18 +202,32 @@ def parse_mapping(text: str) -> dict[str, str]:
 
     Only the syntax is checked here (the names are checked by :class:`CsvOptions`): items are
     separated by commas, each is ``NAME=COLUMN`` with both sides non-empty after stripping
-    whitespace, and no name appears twice. An empty string gives an empty mapping.
+    whitespace, and no name appears twice. An empty string gives an empty mapping. A column
+    whose name holds a comma (X-Plane's ``Data.txt``: ``_totl,time``) is given in double
+    quotes: ``t="_totl,time",fz=-"Nz,load"``.
     """
     if not isinstance(text, str):
         raise TrajectoryError(f"expected a mapping string like 't=Time,fx=ax', got {text!r}")
     result: dict[str, str] = {}
     if not text.strip():
         return result
-    for i, item in enumerate(text.split(","), start=1):
+    items, quoted, start = [], False, 0
+    for j, ch in enumerate(text):
+        if ch == '"':
+            quoted = not quoted
+        elif ch == "," and not quoted:
+            items.append(text[start:j])
+            start = j + 1
+    items.append(text[start:])
+    if quoted:
+        raise TrajectoryError(f"mapping {text!r}: a double quote is not closed (a column name "
+                              'with a comma is written NAME="COL,UMN")')
+    for i, item in enumerate(items, start=1):
         if "=" not in item:
             raise TrajectoryError(
                 f"bad mapping item {i} {item.strip()!r} in {text!r}: expected NAME=COLUMN "
-                "(e.g. t=Timestamp,fx=accSurge)"
+                "(e.g. t=Timestamp,fx=accSurge; a column name with a comma goes in double "
+                'quotes: t="_totl,time")'
             )
         key, value = (s.strip() for s in item.split("=", 1))
         if not key or not value:
@@ -216,10 +235,26 @@ def parse_mapping(text: str) -> dict[str, str]:
                 f"bad mapping item {i} {item.strip()!r} in {text!r}: both NAME and COLUMN of "
                 "NAME=COLUMN must be non-empty"
             )
+        sign = "-" if value.startswith('-"') else ""
+        if len(value) - len(sign) >= 2 and value[len(sign)] == '"' and value.endswith('"'):
+            value = sign + value[len(sign) + 1:-1].strip()
+        if '"' in value or not value.strip():
+            raise TrajectoryError(
+                f"bad mapping item {i} {item.strip()!r} in {text!r}: expected NAME=COLUMN or "
+                'NAME="COLUMN" (double quotes around the whole column name)')
         if key in result:
             raise TrajectoryError(f"name {key!r} appears twice in mapping {text!r}")
         result[key] = value
     return result
+
+
+def _decimation(step: float, rate: float) -> int:
+    """How many times finer than ``rate`` the grid is that :func:`resample` filters and
+    decimates, for a record of median step ``step``: 1 (plain interpolation) unless the record
+    is at least 1.5 times as fast as the grid (a jittered log near the grid's rate keeps its
+    band up to the new Nyquist frequency), else the ratio rounded up."""
+    ratio = 1.0 / (step * rate)
+    return 1 if ratio < 1.5 else int(math.ceil(ratio - 1e-9))
 
 
 def resample(t, *arrays, rate: float):
@@ -238,7 +273,11 @@ def resample(t, *arrays, rate: float):
     -------
     tuple
         ``(t_uniform, *resampled)``: ``t_uniform = t[0] + k / rate`` for every ``k`` with
-        ``t_uniform <= t[-1]`` (to 1e-9 of a step), and each array interpolated there.
+        ``t_uniform <= t[-1]`` (to 1e-9 of a step), and each array interpolated there. Where
+        the grid is 1.5 times slower than the record (its median step) or more, the arrays
+        are interpolated onto a grid ``m`` times as fast and decimated by
+        :func:`scipy.signal.resample_poly` (its zero-phase Kaiser FIR low-pass at the new
+        Nyquist frequency), so that what lies above it does not alias into the cues.
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
@@ -260,6 +299,15 @@ def resample(t, *arrays, rate: float):
         )
     tu = t[0] + np.arange(n) / rate
     tu[-1] = min(tu[-1], t[-1])  # guard the last point against rounding past the end
+    # Fewer samples than the record has (a jittery 1 kHz log onto 100 Hz): picking values off
+    # the interpolant aliases whatever lies above the new Nyquist frequency (a 80 Hz vibration
+    # came out as a 20 Hz one of the same amplitude). Interpolate onto a grid ``m`` times finer,
+    # at least as fast as the record, and decimate it through a low-pass FIR filter instead.
+    m = min(_decimation(float(np.median(np.diff(t))), rate), max(1, MAX_RESAMPLED // n))
+    fine = tu
+    if m > 1:
+        fine = t[0] + np.arange(m * (n - 1) + 1) / (m * rate)
+        fine[-1] = min(fine[-1], t[-1])
     out = [tu]
     for i, a in enumerate(arrays):
         a = np.asarray(a, dtype=float)
@@ -267,10 +315,11 @@ def resample(t, *arrays, rate: float):
             raise TrajectoryError(
                 f"expected array {i} of shape ({t.size},) or ({t.size}, k), got shape {a.shape}"
             )
-        if a.ndim == 1:
-            out.append(np.interp(tu, t, a))
-        else:
-            out.append(np.column_stack([np.interp(tu, t, a[:, j]) for j in range(a.shape[1])]))
+        cols = a.reshape(t.size, -1)
+        res = np.column_stack([np.interp(fine, t, cols[:, j]) for j in range(cols.shape[1])])
+        if m > 1:
+            res = signal.resample_poly(res, 1, m, axis=0, padtype="line")[:n]
+        out.append(res[:, 0] if a.ndim == 1 else res)
     return tuple(out)
 
 
@@ -288,12 +337,58 @@ def _lines(text: str, numbers: list[int]):
 
 
 def _sniff_delimiter(header_line: str) -> str:
-    counts = {d: header_line.count(d) for d in (",", ";", "\t")}
+    """The most frequent of ``; tab | ,`` in the header (``,`` if none); a tie goes to the
+    first of them, since commas appear inside names (X-Plane's ``_totl,time|  Nz,load|``)."""
+    counts = {d: header_line.count(d) for d in (";", "\t", "|", ",")}
     best = max(counts, key=counts.get)
     return best if counts[best] > 0 else ","
 
 
-_DECIMAL_COMMA = re.compile(r"[-+]?\d+,\d+")
+_DECIMAL_COMMA = re.compile(r"[-+]?\d*,\d+(?:[eE][-+]?\d+)?")
+
+#: Which unit table and flag each channel of a units row is checked against.
+_UNIT_KINDS = {"t": ("time_unit", TIME_UNITS), "fx": ("accel_unit", ACCEL_UNITS),
+               "fy": ("accel_unit", ACCEL_UNITS), "fz": ("accel_unit", ACCEL_UNITS),
+               "wx": ("rate_unit", RATE_UNITS), "wy": ("rate_unit", RATE_UNITS),
+               "wz": ("rate_unit", RATE_UNITS)}
+#: Spellings of units seen in exported logs' units rows, beyond :func:`_normalise_unit`'s.
+_UNIT_ALIASES = {"m/s/s": "m/s2", "ms-2": "m/s2", "ms2": "m/s2", "mps2": "m/s2",
+                 "ft/s/s": "ft/s2", "fps2": "ft/s2", "fts-2": "ft/s2", "gs": "g",
+                 "deg/s": "deg/s", "d/s": "deg/s", "dps": "deg/s", "rads-1": "rad/s",
+                 "rps": "rad/s", "\u00b5s": "us", "\u03bcs": "us", "\u00b0": "deg",
+                 "\u00b0/s": "deg/s"}
+
+
+def _unit_of(cell: str) -> str:
+    """A units-row cell as a unit key of the tables above ("[m/s^2]" -> "m/s2")."""
+    norm = _normalise_unit(cell.strip().strip("[]()"))
+    return _UNIT_ALIASES.get(norm, norm)
+
+
+def _check_units_row(cells, wanted, options: CsvOptions, where: str, lineno: int) -> bool:
+    """Whether ``cells`` (the first row after the header, with no number in it) is a row of
+    units: every channel read has an empty cell or a unit of its kind. Each unit given must
+    be the one the options read the column in, else the error names the flag to give."""
+    units = []
+    for key, (idx, _sign, label) in wanted.items():
+        cell = cells[idx].strip() if idx < len(cells) else ""
+        if not cell:
+            continue
+        kind, table = ("angle_unit", ANGLE_UNITS) if key.startswith("angle:") else \
+            _UNIT_KINDS[key]
+        unit = _unit_of(cell)
+        if unit not in table:
+            return False
+        units.append((kind, unit, label, cell))
+    if not units:
+        return False
+    for kind, unit, label, cell in units:
+        if unit != getattr(options, kind):
+            raise TrajectoryError(
+                f"{where}, line {lineno}: the units row gives {printable(cell, 20)!r} for column "
+                f"{printable(label, 60)!r}, which is read in {getattr(options, kind)} "
+                f"({_FLAG[kind]}): give {_FLAG[kind]} {unit}")
+    return True
 _DATE_TIME = re.compile(r"\d{4}-\d\d-\d\d|\d{1,2}:\d\d(:\d\d)?")
 
 
@@ -329,7 +424,8 @@ def parse_header(line: str, *, source: str, delimiter: str | None = None) -> lis
     source : str
         Where the line comes from, for messages, e.g. ``"log.csv, line 3"`` or ``"stdin, line 1"``.
     delimiter : str, optional
-        ``,``, ``;`` or tab; default: the one of these the line holds most of (``,`` if none).
+        ``,``, ``;``, tab or ``|``; default: the one of these the line holds most of (``,`` if
+        none; a tie is not given to ``,``, which appears inside names).
 
     Returns
     -------
@@ -354,7 +450,8 @@ def parse_header(line: str, *, source: str, delimiter: str | None = None) -> lis
         raise TrajectoryError(f"{source}: the header holds a NUL byte: not a text CSV file")
     delimiter = _sniff_delimiter(text) if delimiter is None else delimiter
     try:
-        cells = next(csv.reader([text], delimiter=delimiter, strict=True))
+        cells = next(csv.reader([text], delimiter=delimiter, strict=True,
+                                    skipinitialspace=True))
     except csv.Error as exc:
         raise TrajectoryError(f"{source}: cannot read the header ({exc})") from None
     names = [c.strip() for c in cells]
@@ -427,6 +524,9 @@ def _resolve_columns(header, options: CsvOptions, where: str):
             )
         return (hits[0], sign, names[hits[0]]) if hits else None
 
+    quote_hint = ('; a column name with a comma is given in double quotes, e.g. '
+                  f'--columns \'t="{printable(next(h for h in names if "," in h), 40)}"\''
+                  if any("," in h for h in names) else "")
     found: dict[str, tuple[int, float, str]] = {}
     for key in CANONICAL:
         if key in options.columns:
@@ -434,7 +534,7 @@ def _resolve_columns(header, options: CsvOptions, where: str):
             if hit is None:
                 raise TrajectoryError(
                     f"{where}: --columns maps {key} to {options.columns[key]!r}, which the file "
-                    f"does not have (the file has: {shown})"
+                    f"does not have (the file has: {shown}){quote_hint}"
                 )
         else:
             hit = lookup(key, key, False)
@@ -448,7 +548,7 @@ def _resolve_columns(header, options: CsvOptions, where: str):
         if hit is None:
             raise TrajectoryError(
                 f"{where}: --angles maps {key} to {column!r}, which the file does not have "
-                f"(the file has: {shown})"
+                f"(the file has: {shown}){quote_hint}"
             )
         angles[key] = hit
 
@@ -477,7 +577,8 @@ def _resolve_columns(header, options: CsvOptions, where: str):
 
 
 def _read_table(path: Path, options: CsvOptions):
-    """Parse the file into float columns; returns (found, angles, data, line numbers, decimals)."""
+    """Parse the file into float columns; returns (found, angles, data, line numbers, decimals,
+    the file's text)."""
     where = "stdin" if str(path) == "-" else str(path)
     raw = _read_bytes(path)
     try:
@@ -485,26 +586,58 @@ def _read_table(path: Path, options: CsvOptions):
     except UnicodeDecodeError as exc:
         line = raw[:exc.start].count(b"\n") + 1
         col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
-        hint = ("; it looks like UTF-16 (Excel's \"Unicode text\"): save it as UTF-8 CSV"
-                if raw[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in raw[:64] else "")
-        raise TrajectoryError(
-            f"{where}, line {line}, column {col}: not a UTF-8 text file (undecodable byte "
-            f"0x{raw[exc.start]:02x}){hint}") from None
+        utf16 = raw[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in raw[:64]
+        hint = "; it looks like UTF-16 (Excel's \"Unicode text\"): save it as UTF-8 CSV" \
+            if utf16 else ""
+        try:  # Excel's plain "CSV" on Windows is Windows-1252 (a units row's degree sign)
+            text = None if utf16 else raw.decode("cp1252")
+        except UnicodeDecodeError:
+            text = None
+        if text is None:
+            raise TrajectoryError(
+                f"{where}, line {line}, column {col}: not a UTF-8 text file (undecodable byte "
+                f"0x{raw[exc.start]:02x}){hint}") from None
+        warnings.warn(
+            f"{where}, line {line}, column {col}: not UTF-8 (byte 0x{raw[exc.start]:02x}); read "
+            "as Windows-1252, the encoding of Excel's plain CSV (save it as UTF-8 CSV to be sure)",
+            stacklevel=3)
     numbers: list[int] = []
     lines = _lines(text, numbers)
     first = next(lines, None)
     if first is None:
         raise TrajectoryError(f"{where}: the file is empty (no header row, no data)")
-    delimiter = _sniff_delimiter(first)
-    header = parse_header(first, source=f"{where}, line {numbers[0]}", delimiter=delimiter)
-    found, angles = _resolve_columns(header, options, where)
+    try:
+        delimiter = _sniff_delimiter(first)
+        header = parse_header(first, source=f"{where}, line {numbers[0]}", delimiter=delimiter)
+        found, angles = _resolve_columns(header, options, where)
+    except TrajectoryError as exc:
+        # Logger exports (MoTeC, AiM) put a preamble of key/value lines above the header: the
+        # header is the first line, before any data, that has the columns asked for.
+        hit, above = _find_header(text, options, where)
+        if hit is None:
+            if above > 1:
+                raise TrajectoryError(
+                    f"{exc}; {'more than ' if above > MAX_PREAMBLE_LINES else ''}"
+                    f"{min(above, MAX_PREAMBLE_LINES)} lines precede the first row of numbers: "
+                    "if the header is one of them, name its columns with --columns") from None
+            raise
+        skipped, delimiter, header, found, angles = hit
+        numbers = []
+        lines = _lines(text, numbers)
+        for _ in range(skipped + 1):
+            next(lines)
+        warnings.warn(f"{where}: the header is line {numbers[-1]}; the {skipped} line(s) above "
+                      "it (a logger's preamble?) were skipped", stacklevel=3)
     wanted = {**found, **{f"angle:{k}": v for k, v in angles.items()}}
     rows: dict[str, list[float]] = {k: [] for k in wanted}
     time_cells: list[str] = []
     row_lines: list[int] = []
-    reader = csv.reader(lines, delimiter=delimiter)
+    reader = csv.reader(lines, delimiter=delimiter, skipinitialspace=True)
     t_index = found["t"][0]
     width = _width(header)  # fields a row may have: the header's, or the first row's
+    # With ';' or tab between the fields a comma inside a number can only be a decimal comma
+    # (European spreadsheets write "0,5"); in a comma-separated file it is refused.
+    comma_decimal = delimiter != ","
     data_rows = 0
     while True:
         start = len(numbers)  # the row's first line is the next one the reader takes
@@ -516,10 +649,15 @@ def _read_table(path: Path, options: CsvOptions):
             raise TrajectoryError(f"{where}, line {numbers[start]}: not a CSV row "
                                   f"({exc})") from None
         lineno = numbers[start]
+        if not any(c.strip() for c in cells):  # '""' or ',,,': a blank line of a spreadsheet
+            continue
         if len(numbers) - start > 1:  # a quote opened on this line runs on
             raise TrajectoryError(
                 f"{where}, line {lineno}: a quoted field is not closed on its line (it runs on "
                 f"to line {numbers[-1]}): fix or remove the stray quote character")
+        if not row_lines and not any(_is_number(c) for c in cells if c.strip()) and \
+                _check_units_row(cells, wanted, options, where, lineno):
+            continue  # a units row under the header (exported logs), consistent with options
         if not row_lines:
             width = max(width, _width(cells))
         elif _width(cells) > width:
@@ -543,20 +681,57 @@ def _read_table(path: Path, options: CsvOptions):
             try:
                 value = float(cell)
             except ValueError:
-                hint = _cell_hint(cell, cells, key, first=not data_rows)
-                raise TrajectoryError(
-                    f"{where}, line {lineno}, column {printable(label, 60)!r}: expected a number, "
-                    f"got '{printable(cell, 40)}'{hint}") from None
+                if comma_decimal and _DECIMAL_COMMA.fullmatch(cell):
+                    cell = cell.replace(",", ".")
+                    value = float(cell)
+                else:
+                    hint = _cell_hint(cell, cells, key, first=not data_rows)
+                    raise TrajectoryError(
+                        f"{where}, line {lineno}, column {printable(label, 60)!r}: expected a "
+                        f"number, got '{printable(cell, 40)}'{hint}") from None
             if not math.isfinite(value):
                 raise TrajectoryError(
                     f"{where}, line {lineno}, column {label!r}: value is not finite ({cell!r})"
                 )
             rows[key].append(sign * value)
-        time_cells.append(cells[t_index].strip())
+        time_cells.append(cells[t_index].strip().replace(",", "."))
         data_rows += 1
     data = {k: np.asarray(v, dtype=float) for k, v in rows.items()}
     decimals = [_decimals(c) for c in time_cells]
-    return found, angles, data, np.asarray(row_lines, dtype=int), decimals
+    return found, angles, data, np.asarray(row_lines, dtype=int), decimals, text
+
+
+#: How many lines above the first data row may be a logger's preamble (MoTeC writes 14).
+MAX_PREAMBLE_LINES = 100
+
+
+def _find_header(text: str, options: CsvOptions, where: str):
+    """``((lines skipped, delimiter, names, found, angles), k)`` of the first of the first
+    :data:`MAX_PREAMBLE_LINES` lines, before any row of numbers, that holds the columns
+    ``options`` asks for; ``(None, k)`` if none does, ``k`` the lines looked at."""
+    numbers: list[int] = []
+    k = 0
+    for k, line in enumerate(_lines(text, numbers)):
+        if k > MAX_PREAMBLE_LINES:
+            return None, k
+        delimiter = _sniff_delimiter(line.lstrip("\ufeff"))
+        try:
+            cells = next(csv.reader([line], delimiter=delimiter, skipinitialspace=True))
+        except csv.Error:
+            continue
+        if cells and all(_is_number(c) for c in cells if c.strip()) and any(
+                c.strip() for c in cells):
+            return None, k  # the data begins: no header above it
+        if k == 0:
+            continue  # the first line was tried by the caller
+        try:
+            names = parse_header(line, source=f"{where}, line {numbers[-1]}",
+                                 delimiter=delimiter)
+            found, angles = _resolve_columns(names, options, where)
+        except TrajectoryError:
+            continue
+        return (k, delimiter, names, found, angles), k
+    return None, k + 1
 
 
 def _width(cells) -> int:
@@ -630,7 +805,14 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     path : str or os.PathLike
         The file (``-``: standard input). One header row; comment lines starting with ``#``
         and blank lines are skipped; an optional UTF-8 byte-order mark, whitespace around cells
-        and ``;`` or tab delimiters (detected from the header) are accepted.
+        and ``;``, tab or ``|`` delimiters (detected from the header) are accepted; with those,
+        decimal commas (``0,5``) too. A row of units directly under the header (every read
+        column's cell empty or a unit of its kind: ``s``, ``G``, ``m/s^2``, ``deg/s`` ...) is
+        skipped; a unit there that is not the one ``options`` reads the column in is an error
+        naming the flag to give. When the first line lacks the columns asked for, the header
+        is the first line above the data that has them (a logger's preamble of up to
+        :data:`MAX_PREAMBLE_LINES` lines is skipped, with a warning); rows with no value at
+        all (``""``, ``,,,``) are skipped as blank lines are.
     options : CsvOptions, optional
         Column mapping, units, gravity and angle handling; default :class:`CsvOptions()`.
     name : str, optional
@@ -662,27 +844,43 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     Time is uniform when every sample lies within half the last decimal the file wrote (plus
     :data:`~washout.trajectory.UNIFORM_RTOL`) of a straight line; such a file keeps its own rate
     and is snapped onto the line (so a 60 Hz log written with 3 decimals stays 60 Hz). Otherwise
-    every channel is linearly interpolated onto ``t[0] + k / options.rate``. Rates derived from
-    angles are computed on the uniform grid, after unwrapping roll and yaw.
+    every channel is linearly interpolated onto ``t[0] + k / options.rate`` (low-pass filtered
+    below the new Nyquist frequency where that grid is slower than the log: :func:`resample`).
+    Rates derived from angles are computed on the uniform grid, after unwrapping roll and yaw.
     """
     options = CsvOptions() if options is None else options
     if not isinstance(options, CsvOptions):
         raise TrajectoryError(f"options must be a CsvOptions, got {type(options).__name__}")
     path = Path(path)
     where = "stdin" if str(path) == "-" else str(path)
-    found, angles, data, lines, decimals = _read_table(path, options)
+    found, angles, data, lines, decimals, text = _read_table(path, options)
     t = data["t"] * TIME_UNITS[options.time_unit]
     _check_limits(data, options, lines, found, angles, where)
 
-    # time: duplicates dropped, backwards is an error
+    # time: rows a few steps out of order sorted, a longer way back is an error, duplicates
+    # dropped
     steps = np.diff(t)
     back = np.flatnonzero(steps < 0)
     if back.size:
-        i = int(back[0]) + 1
-        raise TrajectoryError(
-            f"{where}, line {lines[i]}: time goes backwards ({printable(found['t'][2])} = "
-            f"{data['t'][i]:g} after {data['t'][i - 1]:g} on line {lines[i - 1]})"
-        )
+        forward = steps[steps > 0]
+        typical = float(np.median(forward)) if forward.size else 0.0
+        worst = int(back[np.argmin(steps[back])])
+        if -steps[worst] > MAX_REORDER_STEPS * typical:
+            i = worst + 1
+            raise TrajectoryError(
+                f"{where}, line {lines[i]}: time goes backwards ({printable(found['t'][2])} = "
+                f"{data['t'][i]:g} after {data['t'][i - 1]:g} on line {lines[i - 1]}), more "
+                f"than {MAX_REORDER_STEPS} steps of the log: a clock reset or a second "
+                f"recording? split the file at line {lines[i]}")
+        order = np.argsort(t, kind="stable")
+        warnings.warn(
+            f"{where}: {back.size} row(s) out of time order (at most "
+            f"{-steps[worst] * 1e3:.3g} ms back; first on line {lines[int(back[0]) + 1]}): "
+            "sorted by time", stacklevel=2)
+        t, lines = t[order], lines[order]
+        data = {k: v[order] for k, v in data.items()}
+        decimals = [decimals[j] for j in order]
+        steps = np.diff(t)
     if t.size < MIN_SAMPLES:
         raise TrajectoryError(
             f"{where}: fewer than {MIN_SAMPLES} samples (got {t.size} data "
@@ -746,9 +944,11 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
         _check_resampling(t, lines[keep], options.rate, where)
         arrays = [acc, rates] + ([euler] if euler is not None else [])
         t_new, *arrays = resample(t, *arrays, rate=options.rate)
+        filtered = _decimation(float(np.median(d)), options.rate) > 1
         warnings.warn(
             f"{where}: time steps are not uniform ({d.min() * 1e3:.4g} to {d.max() * 1e3:.4g} "
-            f"ms); resampled to {options.rate:g} Hz by linear interpolation",
+            f"ms); resampled to {options.rate:g} Hz by linear interpolation"
+            f"{' and an anti-alias filter' if filtered else ''}",
             stacklevel=2,
         )
         t, acc, rates = t_new, arrays[0], arrays[1]
@@ -792,7 +992,7 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
     _check_magnitudes(f, rates, where)
 
     if name is None:
-        name = "stdin" if str(path) == "-" else (_name_from_comments(path) or path.stem)
+        name = "stdin" if str(path) == "-" else (_name_from_comments(text) or path.stem)
     att0 = (0.0, 0.0, 0.0) if euler is None else tuple(float(v) for v in euler[0])
     try:
         return Trajectory(t, f, rates, name=name, initial_attitude=att0)
@@ -925,20 +1125,18 @@ def _check_magnitudes(f, w, where):
         )
 
 
-def _name_from_comments(path: Path) -> str | None:
-    try:
-        with open(path, encoding="utf-8-sig") as fh:
-            for line in fh:
-                s = line.strip()
-                if not s:
-                    continue
-                if not s.startswith("#"):
-                    return None
-                body = s.lstrip("#").strip()
-                if body.lower().startswith("name:"):
-                    return printable(body[5:].strip(), 100) or None
-    except (OSError, UnicodeDecodeError):
-        return None
+def _name_from_comments(text: str) -> str | None:
+    """The ``# name: ...`` comment among the lines above the header (from the text already
+    read: a FIFO or a device cannot be opened a second time)."""
+    for line in text.splitlines():
+        s = line.strip()
+        if not s:
+            continue
+        if not s.startswith("#"):
+            return None
+        body = s.lstrip("#").strip()
+        if body.lower().startswith("name:"):
+            return printable(body[5:].strip(), 100) or None
     return None
 
 

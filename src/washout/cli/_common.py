@@ -40,7 +40,9 @@ def add_input_options(parser: argparse.ArgumentParser, *, multiple: bool = False
     src.add_argument("--input", metavar="FILE.csv", action="append" if multiple else _Once,
                      help="a telemetry CSV" + (" (repeat for several)" if multiple else ""))
     g.add_argument("--columns", metavar="MAP",
-                   help="column mapping, e.g. t=Timestamp,fx=accSurge,fy=accSway,fz=accHeave")
+                   help="column mapping, e.g. t=Timestamp,fx=accSurge,fy=accSway,fz=accHeave "
+                        "(fz=-COL: negated; a name with a comma in double quotes: "
+                        "t=\"_totl,time\")")
     g.add_argument("--accel-unit", choices=("m/s2", "g", "ft/s2"), default="m/s2",
                    help="unit of the acceleration columns (default m/s2)")
     g.add_argument("--rate-unit", choices=("rad/s", "deg/s"), default="rad/s",
@@ -95,6 +97,7 @@ def load_trajectories(args) -> list[Trajectory]:
     if list(inputs).count("-") > 1:
         raise UsageError("--input -: standard input can be read once; give the other logs as "
                          "files")
+    check_read_once(inputs)
     opts = telemetry.CsvOptions(
         columns=telemetry.parse_mapping(args.columns) if args.columns else {},
         accel_unit=args.accel_unit, rate_unit=args.rate_unit,
@@ -104,6 +107,20 @@ def load_trajectories(args) -> list[Trajectory]:
     )
     trajectories = [telemetry.read_csv(p, opts) for p in inputs]
     return _distinct_names(trajectories, inputs)
+
+
+def check_read_once(paths, option: str = "--input") -> None:
+    """Refuse a named pipe or device given twice: its second read waits for a writer that has
+    already gone, for ever."""
+    import os
+
+    from washout._validate import printable
+
+    streams = [os.path.realpath(p) for p in paths if str(p) != "-" and _io._special(Path(p))]
+    for p in streams:
+        if streams.count(p) > 1:
+            raise UsageError(f"{option} {printable(p, 200)}: a named pipe or device can be read "
+                             "once; give the other logs as files")
 
 
 def _distinct_names(trajectories: list[Trajectory], inputs) -> list[Trajectory]:
@@ -207,7 +224,14 @@ def dumps(obj) -> str:
 
 
 def print_json(obj) -> None:
-    sys.stdout.write(dumps(obj) + "\n")
+    try:
+        sys.stdout.write(dumps(obj) + "\n")
+    except BrokenPipeError:
+        raise
+    except OSError as exc:  # (`> /dev/full`): the message names standard output
+        if exc.filename is not None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), "standard output") from None
 
 
 atomic_write_text = _io.atomic_write_text
@@ -239,6 +263,48 @@ def check_workers(workers: int) -> int:
         raise UsageError(f"--workers: expected 1 to {MAX_WORKERS} processes, or -1 for one per "
                          f"CPU, got {workers}")
     return workers
+
+
+#: Shortest trajectory worth tuning on, s: the slowest default washout pole (omega_b = 0.5
+#: rad/s) has a time constant of 2 s, and a shorter record cannot show a washout back to rest.
+MIN_TUNING_DURATION = 5.0
+
+
+def warn_short_training(trajectories) -> None:
+    """Warn of a trajectory too short to tune on (a 3-row log tuned to J = 1e-11)."""
+    import warnings
+
+    from washout._validate import printable
+
+    for t in trajectories:
+        if t.duration < MIN_TUNING_DURATION:
+            warnings.warn(
+                f"{printable(t.name, 100)} lasts {t.duration:.3g} s, shorter than the "
+                f"{MIN_TUNING_DURATION:g} s a washout needs to show (its slowest default "
+                "time constant is 2 s): tuned on it, the parameters are not judged on what "
+                "they do after the onset", stacklevel=2)
+
+
+def same_samples(a: Trajectory, b: Trajectory) -> bool:
+    """Whether two trajectories hold the same samples (time from their start, channels)."""
+    import numpy as np
+
+    return a.n == b.n and np.array_equal(a.channels(), b.channels()) and \
+        np.array_equal(a.t - a.t[0], b.t - b.t[0])
+
+
+def check_held_out(trained: list, held_out: list, option: str) -> None:
+    """Refuse a held-out trajectory that is one tuned on (the same samples: the same file given
+    twice, or a copy), which would be reported as out of sample."""
+    from washout._validate import printable
+
+    for h in held_out:
+        for t in trained:
+            if same_samples(h, t):
+                raise UsageError(
+                    f"{option} {printable(h.name, 100)}: the same samples as "
+                    f"{printable(t.name, 100)}, which is tuned on, so it would be scored as out "
+                    "of sample without being so; hold out another log")
 
 
 def check_distinct(outputs: dict, inputs: dict) -> None:

@@ -85,13 +85,17 @@ def run(args) -> int:
         raise UsageError("--max-stroke picks a point of a Pareto front: use it with --multi")
     start = _common.params_from_args(args)
     platform = _common.platform_from_args(args)
+    if args.validate and args.input:
+        _common.check_read_once([*args.input, *args.validate], "--input/--validate")
     trajectories = _common.load_trajectories(args)
+    _common.warn_short_training(trajectories)
     validation = []
     if args.validate:
         if args.multi:
             raise UsageError("--validate scores one tuned set: use it without --multi")
         validation = _common.load_trajectories(
             argparse.Namespace(**{**vars(args), "scenario": None, "input": args.validate}))
+        _common.check_held_out(trajectories, validation, "--validate")
     problem = FitnessProblem(trajectories, platform)
     if args.multi:
         return _run_multi(args, problem, start, out, budget)
