@@ -272,6 +272,96 @@ def test_cmfwa_checkpoint_inside_a_sweep_resumes_exactly():
     _same(full, _run(resumed).result())
 
 
+def _two_basins(X):
+    """[0, 1]^2: a broad bowl with its minimum 0 at (0.8, 0.8) and a narrow, deeper well
+    centred at (0.2, 0.2); along either coordinate from (0.8, 0.8) the well is invisible (its
+    term is below 1e-7 there), so neither a converged run nor a coordinate sweep sees it."""
+    X = np.atleast_2d(X)
+    r2 = ((X - 0.2) ** 2).sum(axis=1)
+    return ((X - 0.8) ** 2).sum(axis=1) - 2.0 * np.exp(-r2 / (2 * 0.1 ** 2))
+
+
+def test_cmfwa_exploration_runs_find_a_second_basin_a_single_run_misses():
+    from scipy.optimize import minimize as sp_minimize
+
+    # the well's minimum, by an independent local method started inside it
+    ref = sp_minimize(lambda x: float(_two_basins(x)[0]), [0.2, 0.2], method="Nelder-Mead",
+                      options={"xatol": 1e-10, "fatol": 1e-14})
+    assert ref.fun < -0.5
+    kw = dict(seed=0, budget=3000, x0=[0.75, 0.75])
+    base = {"sigma0": 0.1}
+    single = minimize(_two_basins, [(0, 1)] * 2, vectorized=True,
+                      options={**base, "restarts": False}, **kw)
+    assert single.x == pytest.approx([0.8, 0.8], abs=1e-3) and single.fun > -1e-6
+    opt = FireworksOptimizer([(0, 1)] * 2, options={**base, "explore": 200}, **kw)
+    runs = []  # (nfev, restarts, lambda, sigma, mean) at every core restart
+    while not opt.done:
+        X = opt.ask()
+        opt.tell(X, _two_basins(X))
+        e = opt._engine
+        if e.restarts and (not runs or runs[-1][1] != e.restarts):
+            runs.append((opt.nfev, e.restarts, e.cma.lam, e.cma.sigma, e.cma.mean.copy(),
+                         e.run_cap, e.local))
+    r = opt.result()
+    assert r.x == pytest.approx(ref.x, abs=1e-5) and r.fun == pytest.approx(ref.fun, abs=1e-9)
+    e = opt._engine
+    assert e.explore_runs >= 3
+    explore = [x for x in runs if not x[6]]
+    assert len(explore) == e.explore_runs
+    lam = 4 + int(3 * math.log(2))
+    for nfev, _, lam_x, sigma, _mean, cap, _ in explore:
+        # the default spark count (not IPOP's doubled one), the step sigma0, a random mean,
+        # and a cap of options["explore"] evaluations from the run's start
+        assert lam_x == lam and sigma == 0.1 and cap == nfev + 200
+    means = np.array([x[4] for x in explore])
+    assert len(np.unique(means.round(6), axis=0)) == len(means)
+    # each exploration run ends at its cap (or sooner), and the runs leave budget for the end
+    # phase, which refines the incumbent (the well) with the default step local_sigma
+    starts = [x[0] for x in runs]
+    assert all(b - a <= 200 + lam
+               for a, b, x in zip(starts[:-1], starts[1:], runs[:-1], strict=True) if not x[6])
+    assert runs[-1][6] and runs[-1][2] == lam
+    # off by default: the same seed without the option makes IPOP's doubled populations
+    ipop = FireworksOptimizer([(0, 1)] * 2, options=base, **kw)
+    lams = set()
+    while not ipop.done:
+        X = ipop.ask()
+        ipop.tell(X, _two_basins(X))
+        lams.add(ipop._engine.cma.lam)
+        assert ipop._engine.run_cap is None and ipop._engine.explore_runs == 0
+    assert 2 * lam in lams
+    for bad in ({"explore": -1}, {"explore": 2.5}, {"explore": True},
+                {"explore_sigma": 0.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            FireworksOptimizer([(0, 1)] * 2, options=bad)
+
+
+def test_cmfwa_checkpoint_inside_an_exploration_run_resumes_exactly():
+    kw = dict(method="cmfwa", seed=5, budget=4000, x0=[0.5, 0.5],
+              options={"sweep": 6, "tol_fun": 1e-6, "explore": 150})
+    full = _run(FireworksOptimizer([(-4, 4)] * 2, **kw)).result()
+    opt = FireworksOptimizer([(-4, 4)] * 2, **kw)
+    checked = {"run": False, "sweep": False}
+    while not opt.done:
+        X = opt.ask()
+        f, G = con_combined_vec(X)
+        opt.tell(X, f, G)
+        e = opt._engine
+        kind = ("sweep" if e.sweep is not None and e.sweep.get("explore") else
+                "run" if e.run_cap is not None and e.explore_runs >= 2 else None)
+        if kind and not checked[kind]:
+            # an exploration run (its cap) or a sweep before one (its flags) in progress:
+            # the state through JSON resumes to the uninterrupted run's result
+            resumed = FireworksOptimizer.from_state(json.loads(json.dumps(opt.state_dict())))
+            assert resumed._engine.run_cap == e.run_cap
+            assert resumed._engine.explore_runs == e.explore_runs
+            assert resumed._engine.sweep == e.sweep
+            _same(full, _run(resumed).result())
+            checked[kind] = True
+    assert all(checked.values())
+    _same(full, opt.result())
+
+
 @pytest.mark.parametrize("method", ["cmfwa", "gfwa", "lotfwa"])
 def test_new_methods_reproducible_by_seed(method):
     kw = dict(bounds=[(-5, 5)] * 5, budget=2000, vectorized=True, method=method)

@@ -223,11 +223,12 @@ def test_classical_equivalent_of_the_improved_preset_is_table1_with_a_slow_rotat
 
 def test_tuning_runs_cmfwa_with_the_tuning_options():
     # TUNING_OPTIONS["cmfwa"]: sigma0 0.2 (the optimizer's own default, 0.3, is for random
-    # starts), coordinate sweeps and the sooner flat-value restart (their effect is tested in
-    # test_optimize); tune() without options must run exactly as with those options given
+    # starts), coordinate sweeps, the sooner flat-value restart and exploration runs (their
+    # effect is tested in test_optimize); tune() without options must run exactly as with
+    # those options given
     from washout.tuning import TUNING_OPTIONS
 
-    opts = {"sigma0": 0.2, "sweep": 10, "sweep_at": 0.8, "tol_fun": 1e-7}
+    opts = {"sigma0": 0.2, "sweep": 10, "sweep_at": 0.8, "tol_fun": 1e-7, "explore": 1500}
     assert TUNING_OPTIONS["cmfwa"] == opts
     kw = dict(budget=40, seed=3)
     default = tune(_problem(), preset("improved"), **kw)

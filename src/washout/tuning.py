@@ -152,8 +152,14 @@ _MAX_CHECKPOINT_BYTES = 100_000_000
 #: best value sooner (``tol_fun`` 1e-7 instead of 1e-12): the converged run sits in a corner of
 #: the box with a better valley at the far end of single coordinates (``guided.py``'s docstring;
 #: figures in ``docs/benchmarks-tuning.md``, "Coordinate sweeps").
+#: With budget to spare after its first run (it takes 4 000-11 000 evaluations here, so only
+#: at budgets of about 15 000 and more), CM-FWA replaces IPOP's restarts by exploration runs of
+#: ``explore`` 1 500 evaluations from random points (``guided.py``'s docstring): on
+#: classical-paper at 20 000 evaluations, median 9.833 against 10.199 without them
+#: (``docs/benchmarks-tuning.md``, "Exploration runs").
 TUNING_OPTIONS = {"dynfwa": {"core_amplitude_max": 0.2},
-                  "cmfwa": {"sigma0": 0.2, "sweep": 10, "sweep_at": 0.8, "tol_fun": 1e-7}}
+                  "cmfwa": {"sigma0": 0.2, "sweep": 10, "sweep_at": 0.8, "tol_fun": 1e-7,
+                            "explore": 1500}}
 
 
 def default_method() -> str:

@@ -77,6 +77,23 @@ tournament. Departures from the sources, each measured in ``docs/benchmarks-fire
   reaches and IPOP's random restarts do not find (``docs/benchmarks-tuning.md``). A sweep is
   the one-dimensional global search of coordinate descent; ``sweep_at`` gives budgets too
   small for a restart one.
+- Exploration runs (option ``explore = E``, this package's; 0, the optimizer's default, turns
+  them off; ``washout.tuning.TUNING_OPTIONS`` turns them on): a restart that is not the end
+  phase's starts, instead of IPOP's larger population, a short run from a uniform random point
+  with the default spark count and the step ``explore_sigma`` (default ``sigma0``), stopped
+  after ``E`` evaluations (or earlier by the usual tests). Such runs follow one another while
+  the end-phase test allows (the budget left is at least ``popsize_growth`` times the last
+  run's evaluations); each basin's best point stays in the incumbent and the end phase refines
+  the best. With sweeps, the sweep before an exploration run starts from the best point of the
+  run that ended; if it improves on it after the first (uncapped) run, the improved point is
+  refined by a run capped at ``E`` instead of the exploration run, as above, and after an
+  exploration run it is only kept in the incumbent (otherwise every sweep's small gain would
+  start another refinement and no exploration would run). Why: on the washout tuning problem
+  (classical space, paper scenario) the run from the preset and IPOP's large-population
+  restarts end in one corner of the box (J 10.97, 10.20 after sweeps), while short small-step
+  runs from random points end in a better basin (J 9.3-9.9) in about one case of five; the
+  budget of one long refinement buys several such tries (``docs/benchmarks-tuning.md``,
+  "Exploration runs").
 - The default is ``n_fireworks = 1`` (core only, i.e. CMA-ES with Deb's rules and IPOP
   restarts); ``n_fireworks > 1`` adds auxiliary GFWA fireworks with the loser-out tournament,
   each with as many sparks as the core. On the shifted functions at d = 10 (100 000
@@ -123,7 +140,7 @@ ENGINE_OPTIONS = {
                   restarts=True, popsize_growth=2.0, tol_x=1e-12, tol_fun=1e-12, active=True,
                   boundary="linquad", end_phase=True, local_sigma=0.05,
                   restart_mean="random", restart_sigma=None, sweep=0, sweep_rounds=3,
-                  sweep_sigma=None, sweep_at=None),
+                  sweep_sigma=None, sweep_at=None, explore=0, explore_sigma=None),
 }
 
 
@@ -176,6 +193,14 @@ def validate_options(method, opts):
         if opts["sweep_at"] is not None and not 0.0 < opts["sweep_at"] < 1.0:
             raise ValueError(f"options['sweep_at']: expected None or a fraction of the budget "
                              f"in (0, 1), got {opts['sweep_at']!r}")
+        v = opts["explore"]
+        if isinstance(v, bool) or int(v) != v or v < 0:
+            raise ValueError(f"options['explore']: expected an integer >= 0 (evaluations of "
+                             f"each exploration run; 0: none), got {v!r}")
+        opts["explore"] = int(v)
+        if opts["explore_sigma"] is not None and not opts["explore_sigma"] > 0:
+            raise ValueError(f"options['explore_sigma']: expected None or > 0, got "
+                             f"{opts['explore_sigma']!r}")
         if not opts["popsize_growth"] >= 1.0:
             raise ValueError(f"options['popsize_growth']: expected >= 1, got "
                              f"{opts['popsize_growth']!r}")
@@ -358,6 +383,8 @@ class GuidedEngine:
         self.inc = None                    # incumbent over all runs (u, f, cv)
         self.sweep = None                  # a coordinate sweep in progress (dict) or None
         self.swept_at = False              # the sweep at options["sweep_at"] of the budget
+        self.run_cap = None                # nfev at which the current (exploration) run ends
+        self.explore_runs = 0              # exploration runs started
         self.evals_per_gen = 1
 
     # ---------------------------------------------------------------- helpers
@@ -414,13 +441,17 @@ class GuidedEngine:
         """Whether a whole sweep (``d * options["sweep"]`` points) fits in the budget left."""
         return budget - nfev >= self.d * self.o["sweep"]
 
-    def _begin_sweep(self, lam, mean, sigma):
+    def _begin_sweep(self, lam, mean, sigma, explore=False, keep=False):
         """Sweep around the core's best point, then start the core run ``(lam, mean, sigma)``
-        (``lam`` None: go on with the current run) unless the sweep finds a better point."""
+        (``lam`` None: go on with the current run; ``explore``: an exploration run, capped)
+        unless the sweep finds a better point (``keep``: even then)."""
         self.sweep = {"lam": lam, "sigma": sigma,
                       "mean": None if mean is None else np.asarray(mean).tolist(),
                       "round": 0, "improved": False,
                       "base": [self.X[0].tolist(), float(self.f[0]), float(self.cv[0])]}
+        if explore:  # only then: a sweep without exploration has the keys it always had
+            self.sweep["explore"] = True
+            self.sweep["keep"] = bool(keep)
 
     def _sweep_points(self, rng):
         """The sweep's base point with one coordinate at a time moved to ``k`` stratified
@@ -453,15 +484,20 @@ class GuidedEngine:
             return  # a scheduled sweep found nothing: the core's run goes on
         lam, sigma = sw["lam"], sw["sigma"]
         mean = None if sw["mean"] is None else np.asarray(sw["mean"], dtype=float)
-        if sw["improved"]:
+        explore = bool(sw.get("explore", False))
+        if sw["improved"] and not sw.get("keep", False):
             # a better basin along one coordinate: refine it with the default spark count;
-            # bookkept like an end-phase run (IPOP's growth goes on from the last IPOP run)
+            # bookkept like an end-phase run (IPOP's growth goes on from the last IPOP run),
+            # capped like the exploration run it replaces. After an exploration run
+            # (``keep``) the improved point is only kept in the incumbent (the end phase
+            # refines it) and the next exploration run goes on as planned
             lam = self._core_lam()
             sigma = o["local_sigma"] if o["sweep_sigma"] is None else o["sweep_sigma"]
             b = np.asarray(sw["base"][0], dtype=float)
             mean = linquad_inverse(b) if o["boundary"] == "linquad" else b
             self.local = True
         self._start_core(lam, mean, sigma)
+        self.run_cap = nfev + o["explore"] if explore else None
 
     def _start_core(self, lam, mean, sigma):
         self.cma = _CMA(self.d, lam, mean, sigma, self.o["active"])
@@ -563,7 +599,10 @@ class GuidedEngine:
             self.swept_at = True
             self._begin_sweep(None, None, None)
             return
-        if self.core and o["restarts"] and self.cma.stop(o["tol_x"], o["tol_fun"]):
+        capped = self.run_cap is not None and nfev >= self.run_cap
+        if self.core and o["restarts"] and (capped or self.cma.stop(o["tol_x"], o["tol_fun"])):
+            was_capped = self.run_cap is not None   # an exploration run (or its stand-in)
+            self.run_cap = None
             self.restarts += 1
             if not self.local:
                 self.ipop_cost, self.ipop_lam = nfev - self.run_start, self.cma.lam
@@ -579,6 +618,14 @@ class GuidedEngine:
                 lam, sigma = self._core_lam(), o["local_sigma"]
                 mean = (linquad_inverse(self.inc[0]) if o["boundary"] == "linquad"
                         else self.inc[0].copy())
+            elif o["explore"]:
+                # exploration instead of IPOP: a short run from a uniform random point with
+                # the default spark count and the step explore_sigma (default sigma0),
+                # capped at o["explore"] evaluations; the best basin found is kept in the
+                # incumbent, which the end phase refines
+                self.explore_runs += 1
+                lam, mean = self._core_lam(), rng.random(self.d)
+                sigma = o["sigma0"] if o["explore_sigma"] is None else o["explore_sigma"]
             else:
                 lam = int(round(self.ipop_lam * growth))
                 sigma = o["sigma0"] if o["restart_sigma"] is None else o["restart_sigma"]
@@ -587,10 +634,14 @@ class GuidedEngine:
                             else self.inc[0].copy())
                 else:
                     mean = rng.random(self.d)
+            explore = bool(o["explore"]) and not self.local
             if o["sweep"] and self._sweep_fits(nfev, budget):
-                self._begin_sweep(lam, mean, sigma)  # sweeps first, then this run
+                # sweeps first, then this run
+                self._begin_sweep(lam, mean, sigma, explore, keep=was_capped)
             else:
                 self._start_core(lam, mean, sigma)
+                if explore:
+                    self.run_cap = nfev + o["explore"]
 
     # ---------------------------------------------------------------- state
     def state(self):
@@ -609,7 +660,8 @@ class GuidedEngine:
                 "ipop_cost": self.ipop_cost, "ipop_lam": self.ipop_lam, "local": self.local,
                 "inc": None if self.inc is None else [arr(self.inc[0]), self.inc[1],
                                                       self.inc[2]],
-                "sweep": self.sweep, "swept_at": self.swept_at}
+                "sweep": self.sweep, "swept_at": self.swept_at, "run_cap": self.run_cap,
+                "explore_runs": self.explore_runs}
 
     def load(self, s):
         d = self.d
@@ -643,3 +695,6 @@ class GuidedEngine:
         self.inc = None if inc is None else (arr(inc[0]), float(inc[1]), float(inc[2]))
         self.sweep = s.get("sweep")
         self.swept_at = bool(s.get("swept_at", False))
+        cap = s.get("run_cap")
+        self.run_cap = None if cap is None else int(cap)
+        self.explore_runs = int(s.get("explore_runs", 0))
