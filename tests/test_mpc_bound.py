@@ -45,18 +45,20 @@ def _zero_motion_error(pr):
     return np.sqrt(np.mean(e**2))
 
 
-# ADMM iterations: with the MPC's model 10000 certify within 1 % of what 20000 do (box surge
-# 0.907 vs 0.908, sway 0.950 vs 0.952, legs 0.923 vs 0.932), 1.5-2 % below the preview MPC;
-# the metric model converges slower (0 after 10000, 0.20 after 20000)
+# ADMM iterations, with rho = 1 (OSQP's default 0.1 converges slower here): with the MPC's
+# model 3000 certify as tightly as 10000 at the default rho did (box surge 0.9066 vs 0.9072,
+# sway 0.9503 vs 0.9504, legs 0.9298 vs 0.9234; 20000: 0.908, 0.952, 0.932), 1-2 % below the
+# preview MPC (0.922, 0.962, 0.939); the metric model converges slower (0 after 12000, 0.48
+# after 20000; 0.20 at the default rho), the preview MPC 0.595
 @pytest.mark.parametrize("fam, channel, col, perception, max_iter", [
-    (BOX, "surge", 0, "mpc", 10_000), (BOX, "sway", 1, "mpc", 10_000),
-    (LEGS, "surge", 0, "mpc", 10_000), (BOX, "sway", 1, "metric", 20_000)])
+    (BOX, "surge", 0, "mpc", 3_000), (BOX, "sway", 1, "mpc", 3_000),
+    (LEGS, "surge", 0, "mpc", 3_000), (BOX, "sway", 1, "metric", 20_000)])
 def test_bound_is_below_the_mpc_in_both_modes(fam, channel, col, perception, max_iter):
     """(a) Each mode's motion is a feasible point of the QP: its error in the same model is at
     least the bound (and the bound is below doing nothing, also feasible)."""
     ref, _ = _ref(n=200, col=col, amp=3.0, start=30, length=100)
     pr = B.problem(fam, ref, channel, perception=perception)
-    b = B.solve(pr, max_iter=max_iter)
+    b = B.solve(pr, max_iter=max_iter, rho=1.0)
     assert b.rms > 0
     for mode in ("preview", "causal"):
         acc, _ = B.mpc_motion(dataclasses.replace(fam, mode=mode), ref, 0.01)
@@ -90,7 +92,9 @@ def test_bound_vanishes_when_tilt_is_free_and_the_input_slow():
     huge = dataclasses.replace(BOX, position_limit=BIG, velocity_limit=BIG,
                                acceleration_limit=BIG, angle_limit=BIG, rate_limit=BIG,
                                angular_acceleration_limit=BIG)
-    assert B.bound(huge, _ref()[0], "surge", tilt_rate=False).rms_primal < 1e-4
+    # (rho = 1: solved and polished after 5525 iterations, 8675 at the default rho)
+    pr = B.problem(huge, _ref()[0], "surge", tilt_rate=False)
+    assert B.solve(pr, rho=1.0).rms_primal < 1e-4
 
 
 @pytest.mark.parametrize("fam, channel, col", [(BOX, "surge", 0), (LEGS, "sway", 1)])
