@@ -224,7 +224,10 @@ def test_fallback_on_failed_solves_stays_inside_the_envelope():
 
 
 def test_mpc_preset_is_feasible_on_the_research_platform_and_the_limiter_never_acts():
-    r = simulate(preset("mpc"), scenario("braking"), platform=platform_preset("research"))
+    # 8 s of the 15 s (at rest from 5.5 s): an exact prefix, whose utilisation peaks are the
+    # full run's (stroke 0.303, excursion 0.351 of the limits, both before 8 s)
+    r = simulate(preset("mpc"), scenario("braking", duration=8.0),
+                 platform=platform_preset("research"))
     assert r.fitness.feasible
     assert r.limiter_acted == 0
 

@@ -6,7 +6,6 @@ import dataclasses
 import json
 import math
 
-import control
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -242,6 +241,8 @@ def test_format_polynomial():
 @settings(max_examples=50, deadline=None)
 @given(st.floats(0.1, 20), st.floats(0.05, 3), st.floats(0.01, 5))
 def test_translational_polynomial_is_the_filter_denominator(w, z, wb):
+    import control  # here: python-control imports matplotlib.pyplot (1 s at every collection)
+
     # python-control builds the third-order high-pass as a product of transfer functions
     hp = control.tf([1, 0, 0], [1, 2 * z * w, w * w]) * control.tf([1, 0], [1, wb])
     den = np.asarray(hp.den[0][0], dtype=float)
