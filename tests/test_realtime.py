@@ -16,7 +16,9 @@ from washout.scenarios import scenario
 
 @pytest.mark.parametrize("compiled", [False, None], ids=["pure", "compiled"])
 def test_good_input_matches_batch_cueing_limiter_and_ik(compiled):
-    tr = scenario("lane-change", rate=200.0)
+    # 100 Hz: the envelope limits 16 samples between 3.9 s and 11.7 s (40 at 200 Hz), every
+    # sample compared all the same
+    tr = scenario("lane-change", rate=100.0)
     plat = platform_preset("research")
     p = preset("utias")
     loop = MotionPipeline(p, plat, tr.dt, compiled=compiled, envelope=False)

@@ -94,9 +94,13 @@ def test_resume_refuses_a_checkpoint_of_another_run(tmp_path):
 def test_ctrl_c_in_the_cli_leaves_valid_files_and_resume_completes(tmp_path, capsys,
                                                                    monkeypatch):
     # one process: the simulated Ctrl-C below is raised inside the evaluation (a real one
-    # reaches the parent, whose workers ignore it: _evaluate._worker_init)
-    argv = ["optimize", "--scenario", "step", "--rate", RATE, "--budget", "150", "--seed", "5",
-            "--workers", "1"]
+    # reaches the parent, whose workers ignore it: _evaluate._worker_init); the step at its
+    # minimum length, as a log (326 samples, not the default scenario's 751)
+    from washout.telemetry import write_csv
+
+    log = tmp_path / "step.csv"
+    write_csv(log, scenario("step", rate=25.0, duration=13.0))
+    argv = ["optimize", "--input", str(log), "--budget", "150", "--seed", "5", "--workers", "1"]
     ref = tmp_path / "ref.toml"
     assert main(argv + ["--out", str(ref)]) == 0
     out = tmp_path / "tuned.toml"
