@@ -22,7 +22,7 @@ def _run(monkeypatch, capsys, text, *argv):
 
 
 def test_stream_equals_the_pipeline_and_survives_bad_lines(monkeypatch, capsys):
-    tr = scenario("lane-change", rate=200.0)
+    tr = scenario("lane-change", rate=100.0)  # the envelope acts on 16 samples (40 at 200 Hz)
     rows = [",".join(repr(float(v)) for v in (*f, *w))
             for f, w in zip(tr.specific_force, tr.angular_velocity, strict=True)]
     bad = {50: "garbage,line", 51: "nan,0,-9.8,0,0,0", 52: ""}
@@ -31,7 +31,7 @@ def test_stream_equals_the_pipeline_and_survives_bad_lines(monkeypatch, capsys):
         v = r.split(",")
         lines.append(bad.get(k, ",".join(v[::-1])))
     code, out, err = _run(monkeypatch, capsys, "\n".join(lines) + "\n",
-                          "--rate", "200", "--params", "utias")
+                          "--rate", "100", "--params", "utias")
     assert code == 0, err
     out_lines = out.strip().splitlines()
     assert out_lines[0] == "leg1,leg2,leg3,leg4,leg5,leg6,limited,input_ok"
@@ -40,7 +40,7 @@ def test_stream_equals_the_pipeline_and_survives_bad_lines(monkeypatch, capsys):
     assert data[50, 7] == 0 and data[51, 7] == 0 and data[0, 7] == 1
     # the same samples through the library loop, then the batch motion envelope, give the
     # same legs (the envelope acts where the limiter's pull-back would jump the legs)
-    loop = MotionPipeline(preset("utias"), platform_preset("research"), 1 / 200,
+    loop = MotionPipeline(preset("utias"), platform_preset("research"), 1 / 100,
                           envelope=False)  # the envelope reference applied below
     nan = (math.nan,) * 3
     legs = []
@@ -49,7 +49,7 @@ def test_stream_equals_the_pipeline_and_survives_bad_lines(monkeypatch, capsys):
             continue
         f, w = (nan, nan) if k in (50, 51) else (tr.specific_force[k], tr.angular_velocity[k])
         legs.append(loop.step(f, w).pose)
-    env = envelope.run(platform_preset("research"), 1 / 200, np.array(legs))
+    env = envelope.run(platform_preset("research"), 1 / 100, np.array(legs))
     np.testing.assert_allclose(data[:, :6], env.legs, atol=1e-8)
     assert env.limited.any() and np.all(data[env.limited, 6] == 1)
 
