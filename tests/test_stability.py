@@ -241,7 +241,7 @@ def test_format_polynomial():
 @settings(max_examples=50, deadline=None)
 @given(st.floats(0.1, 20), st.floats(0.05, 3), st.floats(0.01, 5))
 def test_translational_polynomial_is_the_filter_denominator(w, z, wb):
-    import control  # here: python-control imports matplotlib.pyplot (1 s at every collection)
+    import control  # here, not at every worker's collection (its own import, ~0.05 s)
 
     # python-control builds the third-order high-pass as a product of transfer functions
     hp = control.tf([1, 0, 0], [1, 2 * z * w, w * w]) * control.tf([1, 0], [1, wb])
