@@ -684,3 +684,23 @@ def test_json_to_a_full_standard_output_names_it(tmp_path):
                               cwd=tmp_path, check=False)
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("washout: error: No space left on device: standard output")
+
+
+def test_the_cli_starts_without_the_heavy_modules():
+    """``washout --help`` (what every command's start costs) loads neither scipy.signal,
+    matplotlib, numba nor scipy.optimize: each costs the start 0.3-1 s (scipy.signal at the top
+    of washout.telemetry took it from 0.25 to 1.2 s)."""
+    probe = textwrap.dedent("""
+        import sys
+        from washout import cli
+        sys.argv = ["washout", "--help"]
+        try:
+            cli.console_main()
+        except SystemExit:
+            pass
+        print([m for m in ("scipy.signal", "matplotlib", "numba", "scipy.optimize")
+               if m in sys.modules], file=sys.stderr)
+    """)
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                       check=True)
+    assert r.stderr.strip().splitlines()[-1] == "[]", r.stderr

@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
 
 from washout._io import atomic_write_text
 from washout._validate import printable
@@ -318,6 +317,8 @@ def resample(t, *arrays, rate: float):
         cols = a.reshape(t.size, -1)
         res = np.column_stack([np.interp(fine, t, cols[:, j]) for j in range(cols.shape[1])])
         if m > 1:
+            from scipy import signal  # here: importing scipy.signal costs the CLI ~1 s
+
             res = signal.resample_poly(res, 1, m, axis=0, padtype="line")[:n]
         out.append(res[:, 0] if a.ndim == 1 else res)
     return tuple(out)
