@@ -37,8 +37,8 @@ def register(sub) -> None:
     g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     g.add_argument("--workers", type=int, default=None,
                    help="processes evaluating the population (default -1: one per CPU, "
-                        "measured faster than 1 on two cores, docs/benchmarks-tuning.md; "
-                        "with --multi default 1); same result")
+                        "measured faster than 1 on two cores, docs/benchmarks-tuning.md, also "
+                        "with --multi); same result")
     g.add_argument("--multi", action="store_true",
                    help="Pareto front of fidelity against motion instead of one optimum "
                         "(S-MOFWA; writes a CSV, a plot and TOML files for chosen points)")
@@ -194,7 +194,7 @@ def _run_multi(args, problem, start, out: Path, budget) -> int:
     if args.max_stroke is not None and problem.platform is None:
         raise UsageError("--max-stroke needs a platform")
     res = tune_pareto(problem, start, budget=DEFAULT_BUDGET if budget is None else budget,
-                      seed=args.seed, workers=1 if args.workers is None else args.workers)
+                      seed=args.seed, workers=-1 if args.workers is None else args.workers)
     stem = out.with_suffix("")
     chosen = {"knee": res.knee, "fidelity": res.most_faithful, "motion": res.least_motion}
     no_pick = False
