@@ -58,7 +58,7 @@ from washout.tuning import (
 )
 
 #: Evaluations of each tuning run by default (a row's ``budget_share`` of it). With the default
-#: 5 seeds, two classical and three family tuned rows, the whole report takes about 2 min on two
+#: 5 seeds, two classical and three family tuned rows, the whole report takes 2-4 min on two
 #: idle cores (README, "What the main job finds"); ``--budget`` and ``--seeds`` for a longer
 #: study.
 REPORT_BUDGET = 1500
