@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
             warnings.simplefilter("always")
             warnings.showwarning = show_warning
             code = int(args.func(args) or 0)
-            _flush_stdout()
+            write_stdout()  # inside the error handling: a full disk is one line
     except KeyboardInterrupt:
         print("washout: interrupted", file=sys.stderr)
         return 130
@@ -114,11 +114,15 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
-def _flush_stdout() -> None:
-    """Flush standard output inside the error handling, so that a failed write (``> /dev/full``)
-    is one error line that names it, not ``[Errno 28]`` or an exception at exit."""
+def write_stdout(text: str | None = None) -> None:
+    """Write ``text`` to standard output (None: flush it), so that a failed write (``>
+    /dev/full``) is one error line that names standard output, not ``[Errno 28]`` alone or an
+    exception at exit."""
     try:
-        sys.stdout.flush()
+        if text is None:
+            sys.stdout.flush()
+        else:
+            sys.stdout.write(text)
     except BrokenPipeError:
         raise
     except OSError as exc:

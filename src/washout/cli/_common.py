@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from washout import _io
-from washout.cli import UsageError
+from washout.cli import UsageError, write_stdout
 from washout.params import WashoutParams, load_params
 from washout.trajectory import Trajectory
 
@@ -224,14 +224,7 @@ def dumps(obj) -> str:
 
 
 def print_json(obj) -> None:
-    try:
-        sys.stdout.write(dumps(obj) + "\n")
-    except BrokenPipeError:
-        raise
-    except OSError as exc:  # (`> /dev/full`): the message names standard output
-        if exc.filename is not None:
-            raise
-        raise OSError(exc.errno, exc.strerror or str(exc), "standard output") from None
+    write_stdout(dumps(obj) + "\n")
 
 
 atomic_write_text = _io.atomic_write_text
