@@ -387,7 +387,8 @@ def test_logs_of_one_name_keep_apart(tmp_path):
         paths.append(str(log(tmp_path / lap, rows(10 + k))))
     args = argparse.Namespace(scenario=None, input=paths, columns=None, accel_unit="m/s2",
                               rate_unit="rad/s", gravity_included=True, angles=None,
-                              angle_unit="rad", rate=100.0, time_unit="s", seed=None)
+                              angle_unit="rad", rate=100.0, time_unit="s", seed=None,
+                              fill_missing=False)
     a, b = _common.load_trajectories(args)
     assert (a.name, b.name) == tuple(paths) and (a.n, b.n) == (10, 11)
     args.input = [paths[0]]

@@ -806,3 +806,67 @@ def test_a_jittered_log_at_about_the_grid_rate_is_interpolated_not_filtered(tmp_
     with pytest.warns(UserWarning, match=r"by linear interpolation$"):
         tr = read_csv(_write(tmp_path, "\n".join(lines) + "\n"))
     np.testing.assert_allclose(tr.specific_force[:, 0], np.interp(tr.t, t, fx), atol=1e-12)
+
+
+def _mixed_rate_log(n=101, every=5, blank=""):
+    """fx at 100 Hz, wz = 0.3 t written on every ``every``-th row only (a mixed-rate export:
+    the rows between are empty), the other channels at rest."""
+    lines = [HEADER]
+    for k in range(n):
+        t = k / 100.0
+        wz = repr(0.3 * t) if k % every == 0 else blank
+        lines.append(f"{t!r},{float(np.sin(t))!r},0,-9.81,0,0,{wz}")
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("blank", ["", "NaN"])
+def test_fill_missing_interpolates_a_channel_logged_slower_than_the_others(tmp_path, blank):
+    """--fill-missing: the empty (or NaN) cells of the slow channel are the straight line
+    through its own samples (exact here: wz = 0.3 t is a line), the fast channel untouched, a
+    warning counts them; without the option the first empty cell is an error that names it."""
+    path = _write(tmp_path, _mixed_rate_log(blank=blank))
+    msg = _error(tmp_path, _mixed_rate_log(blank=blank))
+    assert "line 3, column 'wz'" in msg and "--fill-missing" in msg, msg
+    with pytest.warns(UserWarning, match=r"filled by linear interpolation.*wz 80 \(first on "
+                                         r"line 3\)"):
+        tr = read_csv(path, CsvOptions(fill_missing=True))
+    t = np.arange(101) / 100.0
+    np.testing.assert_allclose(tr.angular_velocity[:, 2], 0.3 * t, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(tr.specific_force[:, 0], np.sin(t))
+
+
+def test_fill_missing_holds_the_ends_unwraps_angles_and_refuses_long_gaps(tmp_path):
+    """Before a channel's first value it is held; a yaw logged slowly through +-180 deg is
+    interpolated the short way (its rate stays 20 deg/s, not a jump through 0); a channel
+    without a value for more than MAX_GAP, or with none at all, is refused by name; the time
+    column is never filled."""
+    from washout.telemetry import MAX_GAP
+
+    lines = ["t,fx,fy,fz,wx,wy,wz"] + [
+        f"{k / 100!r},0,0,-9.81,0,0,{'' if k < 10 else repr(0.01 * k)}" for k in range(60)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tr = read_csv(_write(tmp_path, "\n".join(lines) + "\n"), CsvOptions(fill_missing=True))
+    np.testing.assert_array_equal(tr.angular_velocity[:10, 2], 0.1)  # held: the first value
+
+    def wrapped(deg):
+        return (deg + 180.0) % 360.0 - 180.0
+
+    lines = ["t,fx,fy,fz,yaw"] + [
+        f"{k / 100!r},0,0,-9.81,{repr(wrapped(170.0 + 20.0 * k / 100)) if k % 10 == 0 else ''}"
+        for k in range(201)]  # 170 deg at t 0, through 180 at t 0.5, -170 at t 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tr = read_csv(_write(tmp_path, "\n".join(lines) + "\n"),
+                      CsvOptions(fill_missing=True, angles={"yaw": "yaw"}, angle_unit="deg"))
+    np.testing.assert_allclose(np.degrees(tr.angular_velocity[:, 2]), 20.0, atol=1e-6)
+
+    lines = [HEADER] + [f"{k / 10!r},0,0,-9.81,0,0,{'1.0' if k in (0, 200) else ''}"
+                        for k in range(201)]
+    msg = _error(tmp_path, "\n".join(lines) + "\n", CsvOptions(fill_missing=True))
+    assert "line 2: channel wz has no value for 20 s" in msg and f"{MAX_GAP:g} s" in msg
+    lines = [HEADER] + [f"{k / 100!r},0,0,-9.81,0,0," for k in range(20)]
+    assert "channel wz has no value (every cell" in _error(
+        tmp_path, "\n".join(lines) + "\n", CsvOptions(fill_missing=True))
+    assert "empty cell" in _error(tmp_path, HEADER + "\n0,0,0,-9.81,0,0,0\n,0,0,-9.81,0,0,0\n"
+                                  "0.02,0,0,-9.81,0,0,0\n", CsvOptions(fill_missing=True))

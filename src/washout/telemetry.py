@@ -142,6 +142,13 @@ class CsvOptions:
         Sample rate (Hz) of the uniform grid used when the log's time steps are not uniform.
     time_unit : {"s", "ms", "us", "ns"}
         Unit of the time column.
+    fill_missing : bool
+        False (the default): an empty or NaN cell is an error naming its line and column.
+        True: such cells of a channel (not of the time column) are filled by linear
+        interpolation in time between the channel's own values, and held before its first and
+        after its last value, as for the channels a logger writes slower than the others (a
+        mixed-rate export leaves the rows between their samples empty); a warning counts them.
+        A channel with no value, or none for more than :data:`MAX_GAP` s, is still an error.
     """
 
     columns: Mapping[str, str] = field(default_factory=dict)
@@ -152,6 +159,7 @@ class CsvOptions:
     angle_unit: str = "rad"
     rate: float = 100.0
     time_unit: str = "s"
+    fill_missing: bool = False
 
     def __post_init__(self):
         for kind, table in (("accel_unit", ACCEL_UNITS), ("rate_unit", RATE_UNITS),
@@ -167,6 +175,8 @@ class CsvOptions:
             if not self.angles:  # {} would excuse missing rate columns and derive zeros
                 raise TrajectoryError("angles (--angles): expected at least one of "
                                       "roll=COLUMN, pitch=COLUMN, yaw=COLUMN, got none")
+        if not isinstance(self.fill_missing, bool | np.bool_):
+            raise TrajectoryError(f"fill_missing must be True or False, got {self.fill_missing!r}")
         if not isinstance(self.gravity_included, bool | np.bool_):
             raise TrajectoryError(
                 f"gravity_included must be True or False, got {self.gravity_included!r}"
@@ -674,10 +684,15 @@ def _read_table(path: Path, options: CsvOptions):
                     f"{label!r} is field {idx + 1} of the header"
                 )
             cell = cells[idx].strip()
+            fill = options.fill_missing and key != "t"
             if not cell:
+                if fill:
+                    rows[key].append(math.nan)
+                    continue
                 raise TrajectoryError(
                     f"{where}, line {lineno}, column {printable(label, 60)!r}: empty cell, "
-                    "expected a number"
+                    "expected a number (--fill-missing interpolates the empty cells of a "
+                    "channel logged slower than the others)"
                 )
             try:
                 value = float(cell)
@@ -690,10 +705,14 @@ def _read_table(path: Path, options: CsvOptions):
                     raise TrajectoryError(
                         f"{where}, line {lineno}, column {printable(label, 60)!r}: expected a "
                         f"number, got '{printable(cell, 40)}'{hint}") from None
+            if math.isnan(value) and fill:
+                rows[key].append(math.nan)
+                continue
             if not math.isfinite(value):
                 raise TrajectoryError(
                     f"{where}, line {lineno}, column {label!r}: value is not finite ({cell!r})"
-                )
+                    + (" (--fill-missing interpolates a channel's NaN cells)"
+                       if math.isnan(value) and key != "t" else ""))
             rows[key].append(sign * value)
         time_cells.append(cells[t_index].strip().replace(",", "."))
         data_rows += 1
@@ -733,6 +752,42 @@ def _find_header(text: str, options: CsvOptions, where: str):
             continue
         return (k, delimiter, names, found, angles), k
     return None, k + 1
+
+
+def _fill_missing(t, data: dict, lines, options: CsvOptions, where: str) -> dict:
+    """:attr:`CsvOptions.fill_missing`: each channel's NaN (empty or NaN cells) linearly
+    interpolated in time between its own values (angles unwrapped first, so a yaw through
+    +-180 deg is not interpolated the long way round), held at both ends; a warning counts
+    them. Refused: a channel with no value, or without one for more than :data:`MAX_GAP` s."""
+    out, filled = {}, []
+    period = 360.0 if options.angle_unit == "deg" else 2 * math.pi
+    for key, v in data.items():
+        bad = np.isnan(v)
+        if key == "t" or not bad.any():
+            out[key] = v
+            continue
+        good = np.flatnonzero(~bad)
+        if good.size == 0:
+            raise TrajectoryError(f"{where}: channel {key} has no value (every cell is empty "
+                                  "or NaN)")
+        tg = t[good]
+        spans = np.concatenate([[tg[0] - t[0]], np.diff(tg), [t[-1] - tg[-1]]])
+        j = int(np.argmax(spans))
+        if spans[j] > MAX_GAP:
+            line = lines[0] if j == 0 else lines[good[j - 1]]
+            raise TrajectoryError(
+                f"{where}, line {line}: channel {key} has no value for {spans[j]:.3g} s, more "
+                f"than the {MAX_GAP:g} s that --fill-missing may bridge (see the README's "
+                "limits): split the log there")
+        values = v[good]
+        if key.startswith("angle:"):
+            values = np.unwrap(values, period=period)
+        out[key] = np.interp(t, tg, values)
+        filled.append(f"{key} {int(bad.sum())} (first on line {lines[np.flatnonzero(bad)[0]]})")
+    if filled:
+        warnings.warn(f"{where}: empty or NaN cells filled by linear interpolation in time "
+                      f"(--fill-missing): {', '.join(filled)}", stacklevel=3)
+    return out
 
 
 def _width(cells) -> int:
@@ -920,6 +975,9 @@ def read_csv(path, options: CsvOptions | None = None, *, name: str | None = None
             f"{where}, line {lines[keep][i]}: time step of {t[i] - t[i - 1]:.3g} s after line "
             f"{lines[keep][i - 1]} is below {MIN_STEP:g} s (1 MHz; see the README's limits): is "
             "the time column in seconds, and does its clock keep enough digits?")
+
+    if options.fill_missing:
+        data = _fill_missing(t, data, lines[keep] if dropped else lines, options, where)
 
     # channels in SI
     acc = np.column_stack([data[k] for k in ("fx", "fy", "fz")]) * ACCEL_UNITS[options.accel_unit]

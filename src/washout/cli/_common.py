@@ -59,6 +59,9 @@ def add_input_options(parser: argparse.ArgumentParser, *, multiple: bool = False
                    help="unit of the time column (default s)")
     g.add_argument("--rate", type=float, default=100.0, metavar="HZ",
                    help="sample rate of scenarios and of resampled logs (default 100)")
+    g.add_argument("--fill-missing", action="store_true",
+                   help="interpolate the empty or NaN cells of a channel in time (channels "
+                        "logged slower than the others); default: such a cell is an error")
     if not multiple:  # commands that tune take --seed for the optimizer, --scenario-seed here
         g.add_argument("--seed", type=int, default=None,
                        help="seed of random scenarios (white-noise)")
@@ -104,6 +107,7 @@ def load_trajectories(args) -> list[Trajectory]:
         gravity_included=args.gravity_included,
         angles=telemetry.parse_mapping(args.angles) if args.angles else None,
         angle_unit=args.angle_unit, rate=rate, time_unit=args.time_unit,
+        fill_missing=args.fill_missing,
     )
     trajectories = [telemetry.read_csv(p, opts) for p in inputs]
     return _distinct_names(trajectories, inputs)
