@@ -14,6 +14,14 @@ import numpy as np
 _KERNEL = None
 
 
+def _moments(r, s, a0, b0, s0, s1, s2, s3, s4):
+    """One sample into the shifted moments of (r, s): the sums of ``r - a0``, ``s - b0``, their
+    squares and their product, in that order (both chunk bodies' running sums)."""
+    da = r - a0
+    db = s - b0
+    return s0 + da, s1 + db, s2 + da * da, s3 + db * db, s4 + da * db
+
+
 def _metrics_chunk(ref, sim, pose, m_a0, m_b0, m_s, m_first, m_last, m_max, started):
     """The metrics' sums of (ref, sim) over one chunk (m_s rows sa sb saa sbb sab ise_sum sq;
     m_first, m_last the first and last squared error; m_max rows max|err| max|pose|);
@@ -38,13 +46,7 @@ def _metrics_chunk(ref, sim, pose, m_a0, m_b0, m_s, m_first, m_last, m_max, star
             if first:
                 a0 = r
                 b0 = s
-            da = r - a0
-            db = s - b0
-            s0 += da
-            s1 += db
-            s2 += da * da
-            s3 += db * db
-            s4 += da * db
+            s0, s1, s2, s3, s4 = _moments(r, s, a0, b0, s0, s1, s2, s3, s4)
             e = s - r
             e2 = e * e
             if first:
@@ -91,13 +93,7 @@ def _fitness_chunk(ref, ref_felt, simc, pose, rest, width, dt,
             if hp == 0:
                 a0 = r
                 b0 = sc
-            fa = r - a0
-            fb = sc - b0
-            s0 += fa
-            s1 += fb
-            s2 += fa * fa
-            s3 += fb * fb
-            s4 += fa * fb
+            s0, s1, s2, s3, s4 = _moments(r, sc, a0, b0, s0, s1, s2, s3, s4)
             x = sc - rj
             err = ref_felt[k, j] - (x - min(max(x, -w), w))
             s5 += err * err
@@ -138,7 +134,7 @@ def _judge(ref, ref_felt, simc, sim, pose, rest, width, dt,
 def jitted():
     """Compile (or load from numba's cache) the chunk bodies, then the kernel that calls
     them; returns the kernel."""
-    global _KERNEL, _metrics_chunk, _fitness_chunk
+    global _KERNEL, _metrics_chunk, _fitness_chunk, _moments
     if _KERNEL is not None:
         return _KERNEL
     from washout.kernels import LOCK  # two threads must not wrap the chunk bodies twice
@@ -147,6 +143,7 @@ def jitted():
         if _KERNEL is None:
             from numba import njit
 
+            _moments = njit(cache=True, inline="always")(_moments)
             _metrics_chunk = njit(cache=True)(_metrics_chunk)
             _fitness_chunk = njit(cache=True)(_fitness_chunk)
             _KERNEL = njit(cache=True)(_judge)

@@ -34,6 +34,19 @@ def _above(limit, d):
     return c
 
 
+def _raw_diffs(x, p0, p1, seen):
+    """``(|x - p1|, |(x - p1) - (p1 - p0)|)``: the raw first and second backward differences of
+    ``x`` after ``p0, p1``, each 0 until ``seen`` (the samples before ``x``) reaches 1 and 2."""
+    d1 = 0.0
+    d2 = 0.0
+    if seen >= 1:
+        d = x - p1
+        d1 = abs(d)
+        if seen >= 2:
+            d2 = abs(d - (p1 - p0))
+    return d1, d2
+
+
 def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
     """q, L (n, 6); hq, hL (2, 6) the last two samples of the history (nh of them valid);
     lim = [leg_min, leg_max, leg_mid, leg_vmax, leg_amax]; mx (6, 6) maxima, margin (1,),
@@ -67,13 +80,7 @@ def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
             m = min(x - lo, hi - x)
             if m < mg:
                 mg = m
-            dl = 0.0
-            ddl = 0.0
-            if nh + k >= 1:
-                dL = x - p1
-                dl = abs(dL)
-                if nh + k >= 2:
-                    ddl = abs(dL - (p1 - p0))
+            dl, ddl = _raw_diffs(x, p0, p1, nh + k)
             if dl > r0:
                 r0 = dl
             if ddl > r1:
@@ -96,13 +103,7 @@ def _update(q, L, hq, hL, nh, dt, lim, exc, vel, acc, mx, margin, bad, counts):
             ay = abs(y)
             if ay > aq:
                 aq = ay
-            dy = 0.0
-            ddy = 0.0
-            if nh + k >= 1:
-                dq = y - p1
-                dy = abs(dq)
-                if nh + k >= 2:
-                    ddy = abs(dq - (p1 - p0))
+            dy, ddy = _raw_diffs(y, p0, p1, nh + k)
             if dy > r2:
                 r2 = dy
             if ddy > r3:
@@ -147,8 +148,9 @@ def jitted():
     if _KERNEL is None:
         from numba import njit
 
-        global _above
+        global _above, _raw_diffs
         _above = njit(cache=True, inline="always")(_above)
+        _raw_diffs = njit(cache=True, inline="always")(_raw_diffs)
         _KERNEL = njit(cache=True)(_update)
     return _KERNEL
 
